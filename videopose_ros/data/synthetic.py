@@ -1,0 +1,381 @@
+"""Synthetic data in YCB-Video's own layout, so every tool runs without the real dataset.
+
+Each sequence is a static scene of 3-8 of the 21 objects (simple shapes of their real size, see
+``shapes``) standing or lying on a textured table, seen by a camera that moves smoothly like a
+hand-held one, with an occasional faster sweep, while the light moves and dims. Frames are ray
+cast (exact depth and labels) and written exactly as YCB-Video stores them. Everything is
+deterministic for a seed, frame by frame: ``SyntheticSequence(config, s).frame(f)`` rebuilds any
+frame without rendering the ones before it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import scipy.io
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
+
+from videopose_ros.data.render import Lighting, Renderer, SceneObject, TableTexture
+from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES
+from videopose_ros.geometry import (
+    compose,
+    look_at,
+    make_pose,
+    project,
+    rotation_about_axis,
+)
+
+#: YCB-Video's intrinsics for sequences 0000-0059 at 640 x 480.
+YCB_K_0000_0059 = np.array([[1066.778, 0.0, 312.9869], [0.0, 1067.487, 241.3109], [0.0, 0.0, 1.0]])
+FACTOR_DEPTH = 10000
+MODEL_POINTS = 2620  # about as many as YCB-Video's points.xyz
+
+
+def scaled_intrinsics(width: int, height: int) -> np.ndarray:
+    """YCB-Video's 640x480 intrinsics resampled to another image size (pixel centres kept aligned)."""
+    sx, sy = width / 640.0, height / 480.0
+    K = YCB_K_0000_0059.copy()
+    K[0, 0] *= sx
+    K[1, 1] *= sy
+    K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
+    K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
+    return K
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    sequences: int = 2
+    frames: int = 60
+    seed: int = 0
+    width: int = 640
+    height: int = 480
+    min_objects: int = 3
+    max_objects: int = 8
+    noise_sigma: float = 2.0 / 255.0
+    keyframe_step: int = 5
+
+
+@dataclass
+class SyntheticFrame:
+    """A rendered frame with its annotation, in the order YCB-Video stores objects."""
+
+    rgb: np.ndarray
+    depth_raw: np.ndarray  # uint16, 1 / FACTOR_DEPTH metres
+    label: np.ndarray
+    class_ids: np.ndarray  # listed objects (at least one visible pixel), 1-based
+    poses: np.ndarray  # N x 4 x 4 object -> camera
+    camera_pose: np.ndarray  # world -> camera
+    K: np.ndarray
+    centers: np.ndarray
+    boxes: np.ndarray  # N x 4 label extents x1 y1 x2 y2 (inclusive pixel indices)
+    occluded_pixels: int
+    silhouette_pixels: int
+
+
+class SyntheticSequence:
+    """One static scene and its camera path; frames are rendered on demand."""
+
+    def __init__(self, config: SynthConfig, index: int) -> None:
+        self.config, self.index = config, index
+        rng = np.random.default_rng([config.seed, index])
+        self.K = scaled_intrinsics(config.width, config.height)
+        self.objects = _place_objects(rng, config)
+        self._path = _CameraPath(rng, config.frames)
+        self._light = _LightPath(rng)
+        self.renderer = Renderer(self.K, config.width, config.height, TableTexture(rng))
+
+    @property
+    def name(self) -> str:
+        return f"{self.index:04d}"
+
+    def camera_pose(self, frame: int) -> np.ndarray:
+        return self._path.world_to_cam(frame)
+
+    def frame(self, frame: int) -> SyntheticFrame:
+        world_to_cam = self.camera_pose(frame)
+        lighting = self._light.at(frame, world_to_cam)
+        rng = np.random.default_rng([self.config.seed, self.index, frame, 1])
+        out = self.renderer.render(self.objects, world_to_cam, lighting, self.config.noise_sigma, rng)
+        listed = np.flatnonzero(out.visible_pixels > 0)
+        poses = np.array([compose(world_to_cam, self.objects[k].object_to_world) for k in listed]).reshape(-1, 4, 4)
+        class_ids = np.array([self.objects[k].class_id for k in listed], dtype=np.int64)
+        centers = project(poses[:, :3, 3][:, None, :], self.K)[:, 0, :] if len(listed) else np.zeros((0, 2))
+        boxes = out.extents[listed].reshape(-1, 4)
+        depth_raw = np.round(out.depth * FACTOR_DEPTH)
+        depth_raw = np.where(depth_raw > np.iinfo(np.uint16).max, 0, depth_raw).astype(np.uint16)
+        silhouette = int(out.silhouette_pixels[listed].sum())
+        return SyntheticFrame(
+            rgb=out.rgb,
+            depth_raw=depth_raw,
+            label=out.label,
+            class_ids=class_ids,
+            poses=poses,
+            camera_pose=world_to_cam,
+            K=self.K,
+            centers=centers,
+            boxes=boxes,
+            occluded_pixels=silhouette - int(out.visible_pixels[listed].sum()),
+            silhouette_pixels=silhouette,
+        )
+
+
+def _rest_rotation(rng: np.random.Generator, name: str) -> np.ndarray:
+    """A stable resting orientation: upright, or (for some objects) lying on a side; random yaw."""
+    yaw = rotation_about_axis((0, 0, 1), rng.uniform(0, 2 * np.pi))
+    flat = name in {"011_banana", "037_scissors", "051_large_clamp", "052_extra_large_clamp"}
+    if not flat and rng.random() < 0.3:
+        return yaw @ rotation_about_axis((1, 0, 0) if rng.random() < 0.5 else (0, 1, 0), np.pi / 2)
+    return yaw
+
+
+def _place_objects(rng: np.random.Generator, config: SynthConfig) -> list[SceneObject]:
+    """3-8 distinct objects resting on the table top, close together but not interpenetrating."""
+    count = int(rng.integers(config.min_objects, config.max_objects + 1))
+    names = rng.choice(len(YCB_CLASSES), size=count, replace=False)
+    placed: list[tuple[np.ndarray, float]] = []
+    objects: list[SceneObject] = []
+    for class_index in names:
+        name = YCB_CLASSES[class_index]
+        shape = CLASS_SHAPES[name]
+        R = _rest_rotation(rng, name)
+        pts = shape.sample_surface(800, np.random.default_rng(0)) @ R.T
+        footprint = float(np.max(np.linalg.norm(pts[:, :2], axis=1)))
+        for _ in range(200):
+            xy = rng.uniform(-0.22, 0.22, size=2)
+            if all(np.linalg.norm(xy - c) > r + footprint + 0.005 for c, r in placed):
+                break
+        else:
+            continue  # the table is full; keep the objects placed so far
+        placed.append((xy, footprint))
+        position = np.array([xy[0], xy[1], -pts[:, 2].min()])
+        objects.append(SceneObject(int(class_index) + 1, shape, make_pose(R, position)))
+    return objects
+
+
+class _CameraPath:
+    """Orbit around the table centre at a changing distance and height, hand-held jitter on top,
+    and one or two short bursts of faster motion."""
+
+    def __init__(self, rng: np.random.Generator, frames: int) -> None:
+        self.frames = max(frames, 1)
+        self.azimuth0 = rng.uniform(0, 2 * np.pi)
+        self.sweep = np.radians(rng.uniform(40, 120)) * np.sign(rng.uniform(-1, 1))
+        self.elev = (np.radians(rng.uniform(30, 50)), np.radians(rng.uniform(5, 12)), rng.uniform(0, 2 * np.pi))
+        self.radius = (rng.uniform(0.9, 1.15), rng.uniform(0.05, 0.15), rng.uniform(0, 2 * np.pi))
+        n_bursts = int(rng.integers(1, 3))
+        self.bursts = [(rng.uniform(0.1, 0.9), rng.uniform(0.02, 0.06), rng.uniform(0.3, 0.6)) for _ in range(n_bursts)]
+        self.jitter = [(rng.normal(0, 0.003, 3), rng.uniform(0.1, 0.6), rng.uniform(0, 2 * np.pi, 3)) for _ in range(3)]
+        self.roll = (np.radians(rng.uniform(1, 4)), rng.uniform(0.05, 0.2), rng.uniform(0, 2 * np.pi))
+
+    def _progress(self, s: float) -> float:
+        """Fraction of the sweep done at time s in [0, 1]; each burst adds a smooth, quick step."""
+        base = s
+        for centre, width, extra in self.bursts:
+            base += extra * 0.5 * (1 + np.tanh((s - centre) / width))
+        total = 1 + sum(extra for _, _, extra in self.bursts)
+        return base / total
+
+    def world_to_cam(self, frame: int) -> np.ndarray:
+        s = frame / self.frames
+        azimuth = self.azimuth0 + self.sweep * self._progress(s)
+        elevation = self.elev[0] + self.elev[1] * np.sin(2 * np.pi * s + self.elev[2])
+        radius = self.radius[0] + self.radius[1] * np.sin(4 * np.pi * s + self.radius[2])
+        eye = radius * np.array(
+            [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
+        )
+        for amplitude, freq, phase in self.jitter:
+            eye = eye + amplitude * np.sin(freq * frame + phase)
+        target = np.array([0.0, 0.0, 0.04]) + 0.3 * self.jitter[0][0] * np.cos(0.07 * frame)
+        world_to_cam = look_at(eye, target)
+        roll = rotation_about_axis((0, 0, 1), self.roll[0] * np.sin(self.roll[1] * frame + self.roll[2]))
+        world_to_cam[:3, :] = roll @ world_to_cam[:3, :]
+        return world_to_cam
+
+
+class _LightPath:
+    """A light above the table that drifts around and slowly changes brightness."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.phase = rng.uniform(0, 2 * np.pi, 3)
+        self.speed = rng.uniform(0.01, 0.04, 2)
+
+    def at(self, frame: int, world_to_cam: np.ndarray) -> Lighting:
+        angle = self.phase[0] + self.speed[0] * frame
+        towards = np.array([0.5 * np.cos(angle), 0.5 * np.sin(angle), 1.0])
+        direction = world_to_cam[:3, :3] @ (towards / np.linalg.norm(towards))
+        exposure = 0.95 + 0.15 * np.sin(self.speed[1] * frame + self.phase[1])
+        return Lighting(direction, ambient=0.35, diffuse=0.75, exposure=float(exposure))
+
+
+def write_frame(root: Path, sequence: str, frame_number: int, frame: SyntheticFrame) -> None:
+    """Write the five files of one frame exactly as YCB-Video stores them."""
+    folder = root / "data" / sequence
+    stem = folder / f"{frame_number:06d}"
+    png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    cv2.imwrite(f"{stem}-color.png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), png)
+    cv2.imwrite(f"{stem}-depth.png", frame.depth_raw, png)
+    cv2.imwrite(f"{stem}-label.png", frame.label, png)
+    n = len(frame.class_ids)
+    poses = np.moveaxis(frame.poses[:, :3, :], 0, 2)  # 3 x 4 x N
+    meta = {
+        "poses": poses[:, :, 0] if n == 1 else poses,  # MATLAB drops a trailing singleton dimension
+        "cls_indexes": frame.class_ids.astype(np.float64).reshape(n, 1),
+        "intrinsic_matrix": frame.K,
+        "factor_depth": np.array([[float(FACTOR_DEPTH)]]),
+        "center": frame.centers.reshape(n, 2),
+        "rotation_translation_matrix": frame.camera_pose[:3, :],
+    }
+    scipy.io.savemat(f"{stem}-meta.mat", meta, do_compression=False)
+    names = [YCB_CLASSES[c - 1] for c in frame.class_ids]
+    lines = [f"{name} {b[0]:.2f} {b[1]:.2f} {b[2]:.2f} {b[3]:.2f}" for name, b in zip(names, frame.boxes, strict=True)]
+    (folder / f"{frame_number:06d}-box.txt").write_text("".join(line + "\n" for line in lines))
+
+
+def write_static_files(root: Path, config: SynthConfig, sequence_names: list[str]) -> None:
+    """classes.txt, models/<name>/points.xyz and image_sets/{train,val,keyframe}.txt."""
+    (root / "classes.txt").write_text("".join(f"{name}\n" for name in YCB_CLASSES))
+    for i, name in enumerate(YCB_CLASSES):
+        folder = root / "models" / name
+        folder.mkdir(parents=True, exist_ok=True)
+        points = CLASS_SHAPES[name].sample_surface(MODEL_POINTS, np.random.default_rng([config.seed, 1000 + i]))
+        np.savetxt(folder / "points.xyz", points, fmt="%.6f")
+    n_val = max(1, round(0.2 * len(sequence_names))) if len(sequence_names) > 1 else 0
+    train_seqs = sequence_names[: len(sequence_names) - n_val] if n_val else sequence_names
+    val_seqs = sequence_names[len(sequence_names) - n_val :] if n_val else sequence_names
+    ids = {s: [f"{s}/{f:06d}" for f in range(1, config.frames + 1)] for s in sequence_names}
+    sets = {
+        "train": [i for s in train_seqs for i in ids[s]],
+        "val": [i for s in val_seqs for i in ids[s]],
+        "keyframe": [i for s in val_seqs for i in ids[s][config.keyframe_step - 1 :: config.keyframe_step]],
+    }
+    (root / "image_sets").mkdir(parents=True, exist_ok=True)
+    for name, lines in sets.items():
+        (root / "image_sets" / f"{name}.txt").write_text("".join(f"{line}\n" for line in lines))
+
+
+@dataclass
+class SynthSummary:
+    """What a generated dataset looks like, for the demo's printout."""
+
+    root: str
+    sequences: int
+    frames: int
+    width: int
+    height: int
+    objects_per_frame: tuple[float, int, int]  # mean, min, max
+    occluded_share: float  # occluded object pixels / all object silhouette pixels in the image
+    camera_distance: tuple[float, float]  # metres, camera to object centres, min and max
+    seconds: float
+
+    @property
+    def frames_per_second(self) -> float:
+        return self.sequences * self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+    def format(self) -> str:
+        mean, lo, hi = self.objects_per_frame
+        return "\n".join(
+            [
+                f"synthetic YCB-Video dataset at {self.root}",
+                f"  sequences x frames     {self.sequences} x {self.frames} at {self.width}x{self.height}",
+                f"  objects per frame      mean {mean:.1f}, min {lo}, max {hi}",
+                f"  occluded object pixels {100 * self.occluded_share:.1f} %",
+                f"  camera-object distance {self.camera_distance[0]:.2f} - {self.camera_distance[1]:.2f} m",
+                f"  speed                  {self.frames_per_second:.1f} frames/s ({self.seconds:.1f} s)",
+            ]
+        )
+
+
+@dataclass
+class _ChunkStats:
+    counts: list[int]
+    occluded: int
+    silhouette: int
+    distances: list[float]
+
+
+_SEQUENCE_CACHE: dict[tuple[SynthConfig, int], SyntheticSequence] = {}
+
+
+def _single_threaded() -> None:
+    """Worker set-up: one BLAS and one OpenCV thread each, so processes do not fight over cores."""
+    threadpool_limits(1)
+    cv2.setNumThreads(1)
+
+
+def _render_chunk(task: tuple[Path, SynthConfig, int, range]) -> _ChunkStats:
+    """Render and write some frames of one sequence (runs in a worker process)."""
+    root, config, index, frames = task
+    key = (config, index)
+    if key not in _SEQUENCE_CACHE:
+        _SEQUENCE_CACHE.clear()
+        _SEQUENCE_CACHE[key] = SyntheticSequence(config, index)
+    sequence = _SEQUENCE_CACHE[key]
+    stats = _ChunkStats([], 0, 0, [])
+    for f in frames:
+        frame = sequence.frame(f)
+        write_frame(root, sequence.name, f + 1, frame)
+        stats.counts.append(len(frame.class_ids))
+        stats.occluded += frame.occluded_pixels
+        stats.silhouette += frame.silhouette_pixels
+        stats.distances.extend(np.linalg.norm(frame.poses[:, :3, 3], axis=1).tolist())
+    return stats
+
+
+def generate_dataset(
+    root: str | Path, config: SynthConfig, progress: bool = True, workers: int | None = None
+) -> SynthSummary:
+    """Render and write ``config.sequences`` sequences of ``config.frames`` frames under ``root``,
+    spreading chunks of frames over ``workers`` processes (default: one per core)."""
+    if config.sequences < 1 or config.frames < 1:
+        raise ValueError(f"need at least one sequence and one frame, got {config.sequences} x {config.frames}")
+    root = Path(root)
+    names = [f"{s:04d}" for s in range(config.sequences)]
+    for name in names:
+        (root / "data" / name).mkdir(parents=True, exist_ok=True)
+    write_static_files(root, config, names)
+    chunk = 8
+    tasks = [
+        (root, config, s, range(f, min(f + chunk, config.frames)))
+        for s in range(config.sequences)
+        for f in range(0, config.frames, chunk)
+    ]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
+    total = _ChunkStats([], 0, 0, [])
+    start = time.perf_counter()
+    with tqdm(total=config.sequences * config.frames, desc="synth", unit="frame", disable=not progress) as bar:
+        if workers == 1:
+            results = map(_render_chunk, tasks)
+            pool = None
+        else:
+            pool = multiprocessing.get_context("fork").Pool(workers, initializer=_single_threaded)
+            results = pool.imap(_render_chunk, tasks)
+        try:
+            for stats in results:
+                total.counts += stats.counts
+                total.occluded += stats.occluded
+                total.silhouette += stats.silhouette
+                total.distances += stats.distances
+                bar.update(len(stats.counts))
+        finally:
+            if pool is not None:
+                pool.close()
+                pool.join()
+    seconds = time.perf_counter() - start
+    return SynthSummary(
+        root=str(root),
+        sequences=config.sequences,
+        frames=config.frames,
+        width=config.width,
+        height=config.height,
+        objects_per_frame=(float(np.mean(total.counts)), int(np.min(total.counts)), int(np.max(total.counts))),
+        occluded_share=total.occluded / total.silhouette if total.silhouette else 0.0,
+        camera_distance=(min(total.distances), max(total.distances)) if total.distances else (0.0, 0.0),
+        seconds=seconds,
+    )
