@@ -21,7 +21,6 @@ setup(
     maintainer_email="videopose-ros@example.com",
     description="VideoPose 6D object pose estimation from RGB video for ROS 2 Jazzy",
     license="MIT",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             f"videopose = {PACKAGE}.cli:main",

@@ -47,26 +47,29 @@ class Rendering:
 
 def _value_noise(rng: np.random.Generator, size: int, cells: int) -> np.ndarray:
     """Smooth tileable noise in [0, 1]: random lattice values, bicubically upsampled."""
-    lattice = rng.random((cells, cells)).astype(np.float32)
-    tiled = np.tile(lattice, (3, 3))
-    big = cv2.resize(tiled, (3 * size, 3 * size), interpolation=cv2.INTER_CUBIC)
-    return np.clip(big[size : 2 * size, size : 2 * size], 0.0, 1.0)
+    lattice = np.pad(rng.random((cells, cells)).astype(np.float32), 2, mode="wrap")  # wrap: seamless tiles
+    cell = size // cells
+    big = cv2.resize(lattice, ((cells + 4) * cell, (cells + 4) * cell), interpolation=cv2.INTER_CUBIC)
+    tile = big[2 * cell : (cells + 2) * cell, 2 * cell : (cells + 2) * cell]
+    return np.clip(cv2.resize(tile, (size, size), interpolation=cv2.INTER_LINEAR), 0.0, 1.0)
+
+
+def _to_uint8(image: np.ndarray) -> np.ndarray:
+    return np.clip(np.round(image * 255.0), 0, 255).astype(np.uint8)
 
 
 class TableTexture:
-    """Wood-like table top and a tiled floor, both looked up by world (x, y)."""
+    """Wood-like table top and a tiled floor (8-bit, 1 mm texels), looked up by world (x, y)."""
 
-    def __init__(self, rng: np.random.Generator, size: int = 512, metres: float = 1.0) -> None:
+    def __init__(self, rng: np.random.Generator, size: int = 1024, metres: float = 1.0) -> None:
         self.size, self.scale = size, size / metres
         grain = _value_noise(rng, size, 24)
         rings = 0.5 + 0.5 * np.sin(np.linspace(0, 60 * np.pi, size)[None, :] + 6 * grain)
         tint = np.array(rng.uniform([0.45, 0.30, 0.18], [0.70, 0.50, 0.32]))
-        self.table = ((0.75 + 0.25 * rings)[..., None] * tint).astype(np.float32)
+        self.table = _to_uint8((0.75 + 0.25 * rings)[..., None] * tint)
         tiles = (np.indices((size, size)).sum(axis=0) // (size // 8)) % 2
         floor_tint = np.array(rng.uniform([0.35, 0.35, 0.35], [0.6, 0.6, 0.6]))
-        self.floor = ((0.8 + 0.2 * tiles + 0.1 * _value_noise(rng, size, 16))[..., None] * floor_tint).astype(
-            np.float32
-        )
+        self.floor = _to_uint8((0.8 + 0.2 * tiles + 0.1 * _value_noise(rng, size, 16))[..., None] * floor_tint)
 
 
 
@@ -80,6 +83,8 @@ class Renderer:
             [(jj - K[0, 2]) / K[0, 0], (ii - K[1, 2]) / K[1, 1], np.ones_like(jj)], axis=-1
         ).reshape(-1, 3)
         self._rays32 = self.rays.astype(np.float32)  # for the table and floor, where float32 is plenty
+        # Sensor noise is drawn once; each frame adds a window of it at a random offset.
+        self._noise = np.random.default_rng(0).standard_normal(4 * width * height, dtype=np.float32)
 
     def _crop(self, shape: ClassShape, object_to_cam: np.ndarray) -> np.ndarray:
         """Flat pixel indices of the image rectangle the object's bounding box projects to."""
@@ -132,7 +137,8 @@ class Renderer:
             if sel.size:
                 rows, cols = np.divmod(sel, self.width)
                 extents[k] = (cols.min(), rows[0], cols.max(), rows[-1])  # sel is sorted by row
-        colour += rng.standard_normal(size=colour.shape, dtype=np.float32) * np.float32(noise_sigma)
+        start = int(rng.integers(0, self._noise.size - colour.size))
+        colour += self._noise[start : start + colour.size].reshape(colour.shape) * np.float32(noise_sigma)
         colour *= np.float32(255.0)
         colour += np.float32(0.5)
         rgb = np.clip(colour, 0, 255).astype(np.uint8).reshape(self.height, self.width, 3)
@@ -165,12 +171,16 @@ class Renderer:
                 y = cam[1] + dist * dirs[:, 1]
                 if extent is not None:
                     hit &= (np.abs(x) <= extent[0]) & (np.abs(y) <= extent[1])
-                map_x = np.nan_to_num(x * scale, posinf=0.0, neginf=0.0).reshape(shape)
-                map_y = np.nan_to_num(y * scale, posinf=0.0, neginf=0.0).reshape(shape)
-            texels = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP).reshape(-1, 3)
+            if not hit.any():
+                continue
+            map_x = (np.where(hit, x, 0.0) * scale).reshape(shape)
+            map_y = (np.where(hit, y, 0.0) * scale).reshape(shape)
+            texels = cv2.remap(image, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP).reshape(-1, 3)
             np.copyto(zbuf, dist, where=hit)
-            np.copyto(colour, texels * shade, where=hit[:, None])
+            np.copyto(colour, texels * (shade / np.float32(255.0)), where=hit[:, None])
             todo &= ~hit
+            if not todo.any():
+                break
         return zbuf, colour
 
     @staticmethod

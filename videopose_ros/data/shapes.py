@@ -97,13 +97,10 @@ class Primitive:
 def _box_intersect(o: np.ndarray, d: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     t1 = (-s - o) / d
     t2 = (s - o) / d
-    t_near = np.minimum(t1, t2)
-    t_far = np.maximum(t1, t2)
-    t_near = np.where(np.isnan(t_near), -np.inf, t_near)
-    t_far = np.where(np.isnan(t_far), np.inf, t_far)
-    axis = np.argmax(t_near, axis=1)
-    t_in = t_near.max(axis=1)
-    t_out = t_far.min(axis=1)
+    t_near = np.fmin(t1, t2)  # fmin / fmax skip the NaN of a ray parallel to a face on its plane
+    t_in = np.fmax.reduce(t_near, axis=1)
+    t_out = np.fmin.reduce(np.fmax(t1, t2), axis=1)
+    axis = np.argmax(t_near == t_in[:, None], axis=1)
     hit = (t_in <= t_out) & (t_in > 0)
     normal = np.zeros_like(d)
     rows = np.arange(len(d))

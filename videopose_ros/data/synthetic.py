@@ -10,6 +10,7 @@ frame without rendering the ones before it.
 
 from __future__ import annotations
 
+import io
 import multiprocessing
 import os
 import time
@@ -108,8 +109,9 @@ class SyntheticSequence:
         class_ids = np.array([self.objects[k].class_id for k in listed], dtype=np.int64)
         centers = project(poses[:, :3, 3][:, None, :], self.K)[:, 0, :] if len(listed) else np.zeros((0, 2))
         boxes = out.extents[listed].reshape(-1, 4)
-        depth_raw = np.round(out.depth * FACTOR_DEPTH)
-        depth_raw = np.where(depth_raw > np.iinfo(np.uint16).max, 0, depth_raw).astype(np.uint16)
+        depth_raw = np.rint(out.depth * FACTOR_DEPTH)
+        depth_raw[depth_raw > np.iinfo(np.uint16).max] = 0  # beyond the 16-bit range: unknown
+        depth_raw = depth_raw.astype(np.uint16)
         silhouette = int(out.silhouette_pixels[listed].sum())
         return SyntheticFrame(
             rgb=out.rgb,
@@ -148,7 +150,7 @@ def _place_objects(rng: np.random.Generator, config: SynthConfig) -> list[SceneO
         pts = shape.sample_surface(800, np.random.default_rng(0)) @ R.T
         footprint = float(np.max(np.linalg.norm(pts[:, :2], axis=1)))
         for _ in range(200):
-            xy = rng.uniform(-0.22, 0.22, size=2)
+            xy = rng.uniform(-0.18, 0.18, size=2)
             if all(np.linalg.norm(xy - c) > r + footprint + 0.005 for c, r in placed):
                 break
         else:
@@ -167,7 +169,7 @@ class _CameraPath:
         self.frames = max(frames, 1)
         self.azimuth0 = rng.uniform(0, 2 * np.pi)
         self.sweep = np.radians(rng.uniform(40, 120)) * np.sign(rng.uniform(-1, 1))
-        self.elev = (np.radians(rng.uniform(30, 50)), np.radians(rng.uniform(5, 12)), rng.uniform(0, 2 * np.pi))
+        self.elev = (np.radians(rng.uniform(22, 42)), np.radians(rng.uniform(5, 12)), rng.uniform(0, 2 * np.pi))
         self.radius = (rng.uniform(0.9, 1.15), rng.uniform(0.05, 0.15), rng.uniform(0, 2 * np.pi))
         n_bursts = int(rng.integers(1, 3))
         self.bursts = [(rng.uniform(0.1, 0.9), rng.uniform(0.02, 0.06), rng.uniform(0.3, 0.6)) for _ in range(n_bursts)]
@@ -218,10 +220,10 @@ def write_frame(root: Path, sequence: str, frame_number: int, frame: SyntheticFr
     """Write the five files of one frame exactly as YCB-Video stores them."""
     folder = root / "data" / sequence
     stem = folder / f"{frame_number:06d}"
-    png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    png = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]  # fast, still small
     cv2.imwrite(f"{stem}-color.png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), png)
     cv2.imwrite(f"{stem}-depth.png", frame.depth_raw, png)
-    cv2.imwrite(f"{stem}-label.png", frame.label, png)
+    cv2.imwrite(f"{stem}-label.png", frame.label, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE])
     n = len(frame.class_ids)
     poses = np.moveaxis(frame.poses[:, :3, :], 0, 2)  # 3 x 4 x N
     meta = {
@@ -232,10 +234,20 @@ def write_frame(root: Path, sequence: str, frame_number: int, frame: SyntheticFr
         "center": frame.centers.reshape(n, 2),
         "rotation_translation_matrix": frame.camera_pose[:3, :],
     }
-    scipy.io.savemat(f"{stem}-meta.mat", meta, do_compression=False)
+    _save_mat(Path(f"{stem}-meta.mat"), meta)
     names = [YCB_CLASSES[c - 1] for c in frame.class_ids]
     lines = [f"{name} {b[0]:.2f} {b[1]:.2f} {b[2]:.2f} {b[3]:.2f}" for name, b in zip(names, frame.boxes, strict=True)]
     (folder / f"{frame_number:06d}-box.txt").write_text("".join(line + "\n" for line in lines))
+
+
+def _save_mat(path: Path, fields: dict[str, np.ndarray]) -> None:
+    """``scipy.io.savemat`` with a fixed header text instead of the creation time, so that the same
+    seed writes byte-identical files (the header's 116 text bytes carry no data)."""
+    buffer = io.BytesIO()
+    scipy.io.savemat(buffer, fields, do_compression=False)
+    data = bytearray(buffer.getvalue())
+    data[:116] = b"MATLAB 5.0 MAT-file, written by videopose synth".ljust(116)
+    path.write_bytes(bytes(data))
 
 
 def write_static_files(root: Path, config: SynthConfig, sequence_names: list[str]) -> None:
@@ -354,7 +366,7 @@ def generate_dataset(
             results = map(_render_chunk, tasks)
             pool = None
         else:
-            pool = multiprocessing.get_context("fork").Pool(workers, initializer=_single_threaded)
+            pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_single_threaded)
             results = pool.imap(_render_chunk, tasks)
         try:
             for stats in results:

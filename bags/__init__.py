@@ -1,0 +1,1 @@
+"""YCB-Video -> MCAP conversion, bag reading, playback over DDS and replay evaluation."""

@@ -1,0 +1,1 @@
+"""ROS messages <-> numpy / engine types, duck-typed so rclpy and rosbags messages both work."""

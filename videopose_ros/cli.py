@@ -1,0 +1,77 @@
+"""The ``videopose`` command line: one sub-command per tool, errors as one line and a non-zero exit."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from videopose_ros.data.ycb_video import DatasetError
+
+
+def _synth(args: argparse.Namespace) -> None:
+    from videopose_ros.data.synthetic import SynthConfig, generate_dataset
+
+    config = SynthConfig(
+        sequences=args.sequences, frames=args.frames, seed=args.seed, width=args.width, height=args.height
+    )
+    summary = generate_dataset(args.out, config, progress=not args.quiet, workers=args.workers)
+    print(summary.format())
+
+
+def _preview(args: argparse.Namespace) -> None:
+    from videopose_ros.data.preview import save_preview
+    from videopose_ros.data.ycb_video import list_frames
+
+    frames = list_frames(args.root, args.sequence)
+    if not frames:
+        raise DatasetError(f"{args.root}/data/{args.sequence}: no frames")
+    picks = args.frames or [frames[0], frames[len(frames) // 2], frames[-1]]
+    save_preview(args.root, [p if "/" in p else f"{args.sequence}/{int(p):06d}" for p in picks], args.out)
+    print(f"wrote {args.out}")
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="videopose", description="VideoPose tools: data, training, evaluation.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    synth = sub.add_parser("synth", help="write a synthetic dataset in YCB-Video's layout")
+    synth.add_argument("out", help="output dataset root")
+    synth.add_argument("--sequences", type=_positive, default=2, help="number of sequences (default 2)")
+    synth.add_argument("--frames", type=_positive, default=60, help="frames per sequence (default 60)")
+    synth.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same data")
+    synth.add_argument("--width", type=_positive, default=640, help="image width (default 640)")
+    synth.add_argument("--height", type=_positive, default=480, help="image height (default 480)")
+    synth.add_argument("--workers", type=_positive, default=None, help="processes (default: one per core)")
+    synth.add_argument("--quiet", action="store_true", help="no progress bar")
+    synth.set_defaults(run=_synth)
+
+    preview = sub.add_parser("preview", help="plot frames of a sequence: colour with GT poses, depth, label")
+    preview.add_argument("root", help="dataset root (YCB-Video layout)")
+    preview.add_argument("--sequence", default="0000", help="sequence folder (default 0000)")
+    preview.add_argument("--frames", nargs="*", help="frame numbers or ids (default: first, middle, last)")
+    preview.add_argument("--out", default="preview.png", help="output PNG (default preview.png)")
+    preview.set_defaults(run=_preview)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    run: Callable[[argparse.Namespace], None] = args.run
+    try:
+        run(args)
+    except (DatasetError, ValueError, OSError) as exc:
+        print(f"videopose {args.command}: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
