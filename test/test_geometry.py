@@ -114,7 +114,7 @@ def test_look_at_faces_the_target_with_image_y_down() -> None:
     T = g.look_at(eye, target)
     centre = g.transform_points(T, target[None])[0]
     assert centre[2] > 0 and np.allclose(centre[:2], 0, atol=1e-12)
-    above = g.transform_points(T, (target + [0, 0, 0.1])[None])[0]
+    above = g.transform_points(T, (target + np.array([0, 0, 0.1]))[None])[0]
     assert above[1] < 0  # higher in the world is up in the image (smaller v)
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
     assert np.isclose(np.linalg.det(T[:3, :3]), 1.0)

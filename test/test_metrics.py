@@ -21,7 +21,7 @@ def test_add_of_a_pure_translation_is_its_length() -> None:
     pts = np.random.default_rng(0).normal(size=(500, 3)) * 0.05
     R = Rotation.random(random_state=1).as_matrix()
     t = np.array([0.1, 0.2, 0.8])
-    assert m.add(R, t + [0.003, 0.004, 0.0], R, t, pts) == pytest.approx(0.005)
+    assert m.add(R, t + np.array([0.003, 0.004, 0.0]), R, t, pts) == pytest.approx(0.005)
 
 
 def test_add_of_a_rotation_about_the_ring_axis_is_the_chord() -> None:

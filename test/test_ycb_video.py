@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -57,7 +58,7 @@ def test_missing_file_is_named(synthetic_root: Path, tmp_path: Path) -> None:
     root = _copy(synthetic_root, tmp_path)
     path = ycb.frame_path(root, "0000/000002", "depth.png")
     path.unlink()
-    with pytest.raises(ycb.DatasetError, match=f"{path}: no such file"):
+    with pytest.raises(ycb.DatasetError, match=re.escape(f"{path}: no such file")):
         ycb.load_frame(root, "0000/000002")
 
 
@@ -66,7 +67,7 @@ def test_corrupt_file_is_named(synthetic_root: Path, tmp_path: Path, suffix: str
     root = _copy(synthetic_root, tmp_path)
     path = ycb.frame_path(root, "0000/000003", suffix)
     path.write_bytes(b"\x89PNG not really" + bytes(range(40)))
-    with pytest.raises(ycb.DatasetError, match=str(path)):
+    with pytest.raises(ycb.DatasetError, match=re.escape(str(path))):
         ycb.load_frame(root, "0000/000003")
 
 
@@ -89,7 +90,7 @@ def test_poses_for_the_wrong_number_of_objects_are_rejected(synthetic_root: Path
     mat = {k: v for k, v in scipy.io.loadmat(path).items() if not k.startswith("__")}
     mat["cls_indexes"] = np.vstack([mat["cls_indexes"], [[1.0]]])
     scipy.io.savemat(path, mat)
-    with pytest.raises(ycb.DatasetError, match=f"{path}: poses has shape"):
+    with pytest.raises(ycb.DatasetError, match=re.escape(f"{path}: poses has shape")):
         ycb.load_meta(root, "0000/000001")
 
 
@@ -99,7 +100,7 @@ def test_bad_box_line_names_file_and_line(synthetic_root: Path, tmp_path: Path) 
     lines = path.read_text().splitlines()
     lines[1] = lines[1].rsplit(" ", 1)[0]  # drop y2
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(ycb.DatasetError, match=f"{path}:2: expected"):
+    with pytest.raises(ycb.DatasetError, match=re.escape(f"{path}:2: expected")):
         ycb.load_frame(root, "0000/000004")
 
 
@@ -107,7 +108,7 @@ def test_box_missing_for_a_listed_object(synthetic_root: Path, tmp_path: Path) -
     root = _copy(synthetic_root, tmp_path)
     path = ycb.frame_path(root, "0000/000004", "box.txt")
     path.write_text("".join(line + "\n" for line in path.read_text().splitlines()[1:]))
-    with pytest.raises(ycb.DatasetError, match=f"{path}: no box for"):
+    with pytest.raises(ycb.DatasetError, match=re.escape(f"{path}: no box for")):
         ycb.load_frame(root, "0000/000004")
 
 
@@ -115,13 +116,13 @@ def test_model_points_and_image_sets_errors(synthetic_root: Path, tmp_path: Path
     root = _copy(synthetic_root, tmp_path)
     bad = root / "models" / "024_bowl" / "points.xyz"
     bad.write_text("0.1 0.2\n0.3 0.4\n")
-    with pytest.raises(ycb.DatasetError, match=str(bad)):
+    with pytest.raises(ycb.DatasetError, match=re.escape(str(bad))):
         ycb.load_model_points(root, "024_bowl")
     (root / "image_sets" / "train.txt").write_text("0000/000001\nnot-a-frame\n")
-    with pytest.raises(ycb.DatasetError, match="train.txt"):
+    with pytest.raises(ycb.DatasetError, match=r"train\.txt"):
         ycb.read_image_set(root, "train")
     with pytest.raises(ycb.DatasetError, match="no such folder"):
         ycb.list_sequences(tmp_path / "nowhere")
     (root / "classes.txt").unlink()
-    with pytest.raises(ycb.DatasetError, match="classes.txt: no such file"):
+    with pytest.raises(ycb.DatasetError, match=r"classes\.txt: no such file"):
         ycb.load_classes(root)

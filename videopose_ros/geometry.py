@@ -162,6 +162,26 @@ def center_from_translation(t: Array, K: Array) -> tuple[Array, Array]:
     return project(t[..., None, :], K)[..., 0, :], t[..., 2]
 
 
+def scale_intrinsics(K: Array, sx: float, sy: float) -> Array:
+    """Intrinsics (..., 3, 3) after resizing the image by (sx, sy), pixel centres kept aligned:
+    u' = (u + 0.5) * sx - 0.5. Pixel coordinates (boxes included) map with ``scale_pixels``."""
+    K = _asarray(K)
+    out = K * 1.0
+    out[..., 0, 0] = K[..., 0, 0] * sx
+    out[..., 1, 1] = K[..., 1, 1] * sy
+    out[..., 0, 2] = (K[..., 0, 2] + 0.5) * sx - 0.5
+    out[..., 1, 2] = (K[..., 1, 2] + 0.5) * sy - 0.5
+    return out
+
+
+def scale_pixels(uv: Array, sx: float, sy: float) -> Array:
+    """Pixel coordinates (..., 2k) as (u, v, u, v, ...) after resizing the image by (sx, sy)."""
+    uv = _asarray(uv)
+    xp = _xp(uv)
+    scale = xp.asarray([sx, sy] * (uv.shape[-1] // 2), dtype=uv.dtype)
+    return (uv + 0.5) * scale - 0.5
+
+
 def look_at(eye: Array, target: Array, up: Array = (0.0, 0.0, 1.0)) -> np.ndarray:
     """World->camera pose of an optical-frame camera (x right, y down, z forward) at ``eye`` facing ``target``."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))

@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from videopose_ros.data.ycb_video import load_classes, load_frame, load_model_points  # noqa: E402
-from videopose_ros.geometry import project, transform_points  # noqa: E402
+from videopose_ros.data.ycb_video import load_classes, load_frame, load_model_points
+from videopose_ros.geometry import project, transform_points
 
 AXIS_LENGTH = 0.05  # metres
 

@@ -31,6 +31,7 @@ from videopose_ros.geometry import (
     make_pose,
     project,
     rotation_about_axis,
+    scale_intrinsics,
 )
 
 #: YCB-Video's intrinsics for sequences 0000-0059 at 640 x 480.
@@ -41,13 +42,7 @@ MODEL_POINTS = 2620  # about as many as YCB-Video's points.xyz
 
 def scaled_intrinsics(width: int, height: int) -> np.ndarray:
     """YCB-Video's 640x480 intrinsics resampled to another image size (pixel centres kept aligned)."""
-    sx, sy = width / 640.0, height / 480.0
-    K = YCB_K_0000_0059.copy()
-    K[0, 0] *= sx
-    K[1, 1] *= sy
-    K[0, 2] = (K[0, 2] + 0.5) * sx - 0.5
-    K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
-    return K
+    return scale_intrinsics(YCB_K_0000_0059, width / 640.0, height / 480.0)
 
 
 @dataclass(frozen=True)
@@ -223,7 +218,8 @@ def write_frame(root: Path, sequence: str, frame_number: int, frame: SyntheticFr
     png = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB]  # fast, still small
     cv2.imwrite(f"{stem}-color.png", cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR), png)
     cv2.imwrite(f"{stem}-depth.png", frame.depth_raw, png)
-    cv2.imwrite(f"{stem}-label.png", frame.label, [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE])
+    rle = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]  # labels: runs
+    cv2.imwrite(f"{stem}-label.png", frame.label, rle)
     n = len(frame.class_ids)
     poses = np.moveaxis(frame.poses[:, :3, :], 0, 2)  # 3 x 4 x N
     meta = {

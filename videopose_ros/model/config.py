@@ -1,0 +1,69 @@
+"""Model configuration: one frozen dataclass, loadable from YAML, stored inside checkpoints."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+TemporalKind = Literal["none", "rnn", "convgru"]
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes of every part of VideoPose. The defaults are the paper's configuration at 640x480."""
+
+    num_classes: int = 21  # object classes; the label decoder adds background as class 0
+    input_height: int = 480
+    input_width: int = 640
+    width: float = 1.0  # VGG-16 channel multiplier (1.0 = conv1 64 ... conv5 512 channels)
+    embed_channels: int = 64  # fused conv4_3 + conv5_3 features at stride 8, fed to the decoders
+    decoder_channels: int = 64  # hidden width of the depth and label decoders
+    roi_size: int = 7
+    sampling_ratio: int = 2
+    temporal: TemporalKind = "rnn"
+    memory_channels: int = 128
+    fused_channels: int = 256
+    head_width: int = 512
+    freeze_encoder: bool = False
+
+    def __post_init__(self) -> None:
+        if self.temporal not in ("none", "rnn", "convgru"):
+            raise ValueError(f"temporal must be none, rnn or convgru, got {self.temporal!r}")
+        if self.input_height % 16 or self.input_width % 16:
+            raise ValueError(f"input size must be a multiple of 16, got {self.input_width}x{self.input_height}")
+        if not 0 < self.width <= 4:
+            raise ValueError(f"width multiplier must be in (0, 4], got {self.width}")
+
+    def vgg_channels(self) -> tuple[int, int, int, int, int]:
+        return tuple(max(4, round(c * self.width)) for c in (64, 128, 256, 512, 512))  # type: ignore[return-value]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> ModelConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(values) - known
+        if unknown:
+            raise ValueError(f"unknown model config keys: {sorted(unknown)}")
+        return cls(**values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> ModelConfig:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        try:
+            return cls.from_dict(data.get("model", data))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: {exc}") from exc
+
+
+#: The paper's network (VGG-16 at 640x480).
+PAPER = ModelConfig()
+#: A CPU-sized variant: quarter-width VGG at 320x240, narrower temporal block and heads.
+CPU = ModelConfig(
+    input_height=240, input_width=320, width=0.25, embed_channels=32, decoder_channels=32,
+    memory_channels=64, fused_channels=128, head_width=256,
+)
