@@ -59,6 +59,9 @@ class VGG16Encoder(nn.Module):
                 for name, index in zip(names, indices, strict=False)
                 for kind in ("weight", "bias")
             }
-        missing, unexpected = self.load_state_dict(state, strict=False)
+        try:
+            missing, unexpected = self.load_state_dict(state, strict=False)
+        except RuntimeError as exc:  # shape mismatches
+            raise ValueError(f"VGG state dict does not fit: {exc}") from exc
         if missing or unexpected:
             raise ValueError(f"VGG state dict does not fit: missing {missing}, unexpected {unexpected}")

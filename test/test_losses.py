@@ -1,0 +1,88 @@
+"""Each loss term on cases with known values."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from scipy.spatial.transform import Rotation
+
+from videopose_ros import losses as L
+
+
+def _quat(rot: Rotation) -> torch.Tensor:
+    x, y, z, w = rot.as_quat()
+    return torch.tensor([[w, x, y, z]], dtype=torch.float64)
+
+
+def _ring(radius: float, n: int = 2000, height: float = 0.0) -> torch.Tensor:
+    phi = torch.linspace(0, 2 * math.pi, n + 1, dtype=torch.float64)[:-1]
+    return torch.stack([radius * torch.cos(phi), radius * torch.sin(phi), torch.full_like(phi, height)], 1)
+
+
+IDENTITY = torch.tensor([[1.0, 0.0, 0.0, 0.0]], dtype=torch.float64)
+ZERO_T = torch.zeros(1, 3, dtype=torch.float64)
+
+
+def test_depth_loss_is_l1_over_valid_pixels_only() -> None:
+    target = torch.tensor([[[1.0, 0.0], [2.0, 0.0]]])
+    pred = torch.tensor([[[[1.5, 9.0], [1.0, -4.0]]]])
+    assert L.depth_loss(pred, target).item() == (0.5 + 1.0) / 2
+    assert L.depth_loss(pred, torch.zeros_like(target)).item() == 0.0
+
+
+def test_label_loss_is_cross_entropy() -> None:
+    logits = torch.tensor([[[[2.0]], [[0.0]], [[-1.0]]]])  # (1, 3, 1, 1)
+    expected = -torch.log_softmax(torch.tensor([2.0, 0.0, -1.0]), 0)[1]
+    torch.testing.assert_close(L.label_loss(logits, torch.tensor([[[1]]])), expected)
+
+
+def test_pose_loss_zero_for_identical_poses_and_known_for_a_rotation_and_a_shift() -> None:
+    pts = _ring(0.05)[None]
+    no = torch.tensor([False])
+    q = _quat(Rotation.random(random_state=0))
+    t = torch.tensor([[0.1, 0.0, 0.9]], dtype=torch.float64)
+    assert L.pose_loss(q, t, q, t, pts, no).item() < 1e-20
+    angle = math.radians(40)
+    rotated = _quat(Rotation.from_euler("z", angle))
+    chord = 2 * 0.05 * math.sin(angle / 2)
+    torch.testing.assert_close(L.pose_loss(rotated, ZERO_T, IDENTITY, ZERO_T, pts, no),
+                               torch.tensor(chord**2, dtype=torch.float64))
+    shifted = ZERO_T + torch.tensor([[0.0, 0.03, 0.04]], dtype=torch.float64)
+    torch.testing.assert_close(L.pose_loss(IDENTITY, shifted, IDENTITY, ZERO_T, pts, no),
+                               torch.tensor(0.05**2, dtype=torch.float64))
+
+
+def test_closest_point_form_ignores_rotation_about_a_symmetry_axis() -> None:
+    pts = torch.cat([_ring(0.04, height=h) for h in (-0.05, 0.0, 0.05)])[None]  # a cylinder-like ring stack
+    spun = _quat(Rotation.from_euler("z", 73, degrees=True))
+    matched = L.pose_loss(spun, ZERO_T, IDENTITY, ZERO_T, pts, torch.tensor([False]))
+    closest = L.pose_loss(spun, ZERO_T, IDENTITY, ZERO_T, pts, torch.tensor([True]))
+    assert matched.item() > 1e-3
+    assert closest.item() < (2 * math.pi * 0.04 / 2000) ** 2  # below one point spacing squared
+    tilted = _quat(Rotation.from_euler("x", 30, degrees=True))  # not a symmetry: still penalised
+    assert L.pose_loss(tilted, ZERO_T, IDENTITY, ZERO_T, pts, torch.tensor([True])).item() > 1e-4
+
+
+def test_mixed_batch_uses_each_objects_own_form() -> None:
+    pts = torch.stack([_ring(0.05), _ring(0.05)])
+    spun = _quat(Rotation.from_euler("z", 90, degrees=True)).repeat(2, 1)
+    terms = L.pose_loss(spun, ZERO_T.repeat(2, 1), IDENTITY.repeat(2, 1), ZERO_T.repeat(2, 1), pts,
+                        torch.tensor([False, True]))
+    matched_only = (2 * 0.05 * math.sin(math.pi / 4)) ** 2
+    torch.testing.assert_close(terms, torch.tensor(matched_only / 2, dtype=torch.float64), atol=1e-8, rtol=1e-6)
+
+
+def test_quaternion_regulariser_and_inner_product() -> None:
+    q = torch.tensor([[2.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0]])
+    torch.testing.assert_close(L.quaternion_norm_loss(q), torch.tensor((1.0 + 0.5) / 2))
+    gt = torch.tensor([[-1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+    # the first is the same rotation with the opposite sign (loss 0), the second is orthogonal (loss 1)
+    torch.testing.assert_close(L.inner_product_loss(q, gt), torch.tensor(0.5))
+
+
+def test_total_is_the_weighted_sum() -> None:
+    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0)))
+    assert terms.total().item() == 15.0
+    assert terms.total(L.LossWeights(depth=0.0, pose=10.0)).item() == 2 + 30 + 4 + 5
+    assert terms.as_floats()["inner_prod"] == 5.0

@@ -1,0 +1,139 @@
+"""The assembled network: clip and streaming forwards agree, memory carries information,
+heads select by class, configs load, the encoder loads VGG weights and freezes."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import torch
+
+from videopose_ros.geometry import make_pose
+from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
+                   memory_channels=8, fused_channels=16, head_width=32)
+
+
+def _clip(B: int = 2, T: int = 4, N: int = 3, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    frames = torch.rand(B, T, 3, 96, 128, generator=g)
+    K = torch.tensor([[150.0, 0, 63.5], [0, 150.0, 47.5], [0, 0, 1]]).expand(B, 3, 3)
+    angles = torch.linspace(0, 0.2, T)
+    poses = torch.stack([make_pose(torch.tensor([[torch.cos(a), 0, torch.sin(a)], [0, 1, 0],
+                                                 [-torch.sin(a), 0, torch.cos(a)]]),
+                                   torch.tensor([0.02 * i, 0.0, 0.0])) for i, a in enumerate(angles)])
+    poses = poses.expand(B, T, 4, 4)
+    base = torch.tensor([[10.0, 12.0, 50.0, 60.0], [40.0, 30.0, 90.0, 80.0], [70.0, 5.0, 120.0, 40.0]])[:N]
+    boxes = base.expand(B, T, N, 4) + torch.arange(T).view(1, T, 1, 1) * 2.0
+    class_ids = torch.tensor([[3, 7, 21][:N], [1, 2, 5][:N]])[:B]
+    return frames, K, poses, boxes, class_ids
+
+
+@pytest.mark.parametrize("temporal", ["rnn", "convgru", "none"])
+def test_clip_forward_equals_streaming_steps(temporal: str) -> None:
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY, temporal=temporal)).eval()
+    frames, K, poses, boxes, class_ids = _clip()
+    B, T, N = boxes.shape[:3]
+    with torch.no_grad():
+        clip = model.forward_clip(frames, K, poses, boxes, class_ids)
+        state = None
+        for t in range(T):
+            rois = Rois(boxes[:, t].reshape(-1, 4), torch.arange(B).repeat_interleave(N), class_ids.reshape(-1))
+            out = model.step(frames[:, t], K, poses[:, t], rois, state)
+            state = out.state
+            torch.testing.assert_close(out.pose.translation.view(B, N, 3), clip.translation[:, t], atol=1e-5, rtol=1e-5)
+            torch.testing.assert_close(out.pose.quaternion.view(B, N, 4), clip.quaternion[:, t], atol=1e-5, rtol=1e-5)
+            torch.testing.assert_close(out.maps.depth, clip.depth[:, t], atol=1e-5, rtol=1e-5)
+    assert clip.label_logits.shape == (B, T, 22, 96, 128)
+    assert (clip.depth > 0).all()
+
+
+@pytest.mark.parametrize(("temporal", "remembers"), [("rnn", True), ("convgru", True), ("none", False)])
+def test_memory_carries_the_past_into_later_frames(temporal: str, remembers: bool) -> None:
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY, temporal=temporal)).eval()
+    torch.nn.init.normal_(model.heads.rot_out.weight, std=0.5)  # make outputs sensitive to the features
+    frames, K, poses, boxes, class_ids = _clip(B=1)
+    with torch.no_grad():
+        base = model.forward_clip(frames, K, poses, boxes, class_ids)
+        changed = frames.clone()
+        changed[:, 0] = torch.rand_like(changed[:, 0])
+        other = model.forward_clip(changed, K, poses, boxes, class_ids)
+    torch.testing.assert_close(base.depth[:, 1:], other.depth[:, 1:])  # dense maps are per frame
+    differs = not torch.allclose(base.quaternion[:, -1], other.quaternion[:, -1], atol=1e-6)
+    assert differs == remembers
+
+
+def test_translation_follows_from_center_and_tz() -> None:
+    model = VideoPose(TINY).eval()
+    frames, K, poses, boxes, class_ids = _clip(B=1)
+    rois = Rois(boxes[0, 0], torch.zeros(3, dtype=torch.long), class_ids[0])
+    with torch.no_grad():
+        pose = model.step(frames[:, 0], K, poses[:, 0], rois).pose
+    fx, fy, px, py = K[0, 0, 0], K[0, 1, 1], K[0, 0, 2], K[0, 1, 2]
+    expected = torch.stack([(pose.center[:, 0] - px) / fx * pose.tz, (pose.center[:, 1] - py) / fy * pose.tz,
+                            pose.tz], dim=1)
+    torch.testing.assert_close(pose.translation, expected)
+    # untrained heads start at the box centre, 1 m away, identity rotation
+    torch.testing.assert_close(pose.center, 0.5 * (rois.boxes[:, :2] + rois.boxes[:, 2:]))
+    torch.testing.assert_close(pose.tz, torch.ones(3), atol=0.05, rtol=0)
+
+
+def test_heads_select_the_objects_own_class() -> None:
+    torch.manual_seed(0)
+    model = VideoPose(TINY).eval()
+    with torch.no_grad():
+        model.heads.rot_out.bias.copy_(torch.arange(4 * 21, dtype=torch.float32))
+        model.heads.rot_out.weight.zero_()
+    frames, K, poses, boxes, _ = _clip(B=1, N=2)
+    rois = Rois(boxes[0, 0], torch.zeros(2, dtype=torch.long), torch.tensor([1, 21]))
+    with torch.no_grad():
+        q = model.step(frames[:, 0], K, poses[:, 0], rois).pose.quaternion
+    torch.testing.assert_close(q, torch.tensor([[0.0, 1, 2, 3], [80, 81, 82, 83]]))
+
+
+def test_config_files_are_the_named_configurations() -> None:
+    assert ModelConfig.from_yaml(REPO / "config" / "model_paper.yaml") == PAPER
+    assert ModelConfig.from_yaml(REPO / "config" / "model_cpu.yaml") == CPU
+    assert PAPER.vgg_channels() == (64, 128, 256, 512, 512)
+    with pytest.raises(ValueError, match="temporal"):
+        ModelConfig(temporal="lstm")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown model config keys"):
+        ModelConfig.from_dict({"widht": 1.0})
+
+
+def test_wrong_input_size_is_a_clear_error() -> None:
+    model = VideoPose(TINY)
+    with pytest.raises(ValueError, match="the model expects 128x96"):
+        model.encode(torch.rand(1, 3, 100, 128))
+
+
+def test_encoder_loads_vgg_weights_in_torchvision_numbering() -> None:
+    model = VideoPose(TINY)
+    reference = VideoPose(TINY)  # independent random weights to copy from
+    convs = list(reference.encoder.convs.values())
+    torchvision_indices = [0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28]  # VGG-16 'features' conv layers
+    state = {}
+    for index, conv in zip(torchvision_indices, convs, strict=True):
+        state[f"features.{index}.weight"] = conv.weight.detach().clone()
+        state[f"features.{index}.bias"] = conv.bias.detach().clone()
+    model.encoder.load_vgg_state_dict(state)
+    for mine, theirs in zip(model.encoder.convs.values(), convs, strict=True):
+        torch.testing.assert_close(mine.weight, theirs.weight)
+    with pytest.raises(ValueError, match="does not fit"):
+        model.encoder.load_vgg_state_dict({"convs.conv1_1.weight": torch.zeros(1)})
+
+
+def test_frozen_encoder_does_not_train() -> None:
+    model = VideoPose(dataclasses.replace(TINY, freeze_encoder=True))
+    assert not any(p.requires_grad for p in model.encoder.parameters())
+    assert all(p.requires_grad for p in model.heads.parameters())
+    frames, K, poses, boxes, class_ids = _clip(B=1, T=2)
+    out = model.forward_clip(frames, K, poses, boxes, class_ids)
+    (out.translation.sum() + out.depth.mean()).backward()
+    assert all(p.grad is None for p in model.encoder.parameters())
+    assert model.depth_decoder.conv1.weight.grad is not None

@@ -1,0 +1,75 @@
+"""Training pieces: the loss of a clip batch, the paper's optimiser and learning-rate schedule,
+and model points per class for the pose loss."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from videopose_ros.data.ycb_video import load_model_points
+from videopose_ros.losses import LossTerms, videopose_loss
+from videopose_ros.metrics import SYMMETRIC_CLASSES
+from videopose_ros.model import VideoPose
+
+LEARNING_RATE = 5e-4
+WEIGHT_DECAY = 1e-5
+LR_DECAY, LR_DECAY_EVERY, LR_FLOOR = 0.8, 5, 1e-6
+
+
+def class_points(root: str | Path, classes: Sequence[str], count: int = 500, seed: int = 0) -> torch.Tensor:
+    """``count`` model points per class (C, count, 3), drawn from ``models/<name>/points.xyz``."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for name in classes:
+        points = load_model_points(root, name)
+        rows.append(points[rng.choice(len(points), size=count, replace=len(points) < count)])
+    return torch.from_numpy(np.stack(rows)).float()
+
+
+def symmetric_mask(classes: Sequence[str], symmetric: Iterable[str] = SYMMETRIC_CLASSES) -> torch.Tensor:
+    """(C,) bool: which classes use the closest-point pose loss."""
+    names = set(symmetric)
+    return torch.tensor([name in names for name in classes])
+
+
+def clip_loss(
+    model: VideoPose, batch: dict[str, torch.Tensor], points: torch.Tensor, symmetric: torch.Tensor
+) -> LossTerms:
+    """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the five loss terms
+    over all frames and all valid objects."""
+    frames = batch["frames"]
+    dtype = frames.dtype
+    out = model.forward_clip(
+        frames, batch["K"].to(dtype), batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"]
+    )
+    B, T, N = batch["boxes"].shape[:3]
+    valid = batch["valid"][:, None, :].expand(B, T, N)
+    ids = batch["class_ids"][:, None, :].expand(B, T, N)[valid] - 1
+    return videopose_loss(
+        depth_pred=out.depth.flatten(0, 1),
+        depth_gt=batch["depth"].flatten(0, 1),
+        label_logits=out.label_logits.flatten(0, 1),
+        label_gt=batch["label"].flatten(0, 1),
+        q_est=out.quaternion[valid],
+        t_est=out.translation[valid],
+        q_gt=batch["quaternions"].to(dtype)[valid],
+        t_gt=batch["poses"][..., :3, 3].to(dtype)[valid],
+        points=points[ids],
+        symmetric=symmetric[ids],
+    )
+
+
+def make_optimizer(model: torch.nn.Module, lr: float = LEARNING_RATE) -> torch.optim.Optimizer:
+    """Adam with the paper's learning rate and weight decay, over the parameters that train."""
+    return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=WEIGHT_DECAY)
+
+
+def make_scheduler(optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
+    """lr x 0.8 every 5 epochs (call ``step()`` once per epoch), never below 1e-6."""
+    base = optimizer.param_groups[0]["lr"]
+    return torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda epoch: max(LR_DECAY ** (epoch // LR_DECAY_EVERY), LR_FLOOR / base)
+    )
