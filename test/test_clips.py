@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from videopose_ros.data import clips
-from videopose_ros.data.ycb_video import DatasetError, load_frame
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
+from videopose_ros.data.ycb_video import DatasetError, load_frame
 
 
 def test_steps_and_indices_end_on_the_key_frame() -> None:

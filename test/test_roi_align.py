@@ -17,7 +17,7 @@ def _bilinear(fmap: torch.Tensor, y: float, x: float) -> torch.Tensor:
     if y < -1.0 or y > height or x < -1.0 or x > width:
         return torch.zeros(fmap.shape[0], dtype=fmap.dtype)
     y, x = max(y, 0.0), max(x, 0.0)
-    y0, x0 = int(math.floor(y)), int(math.floor(x))
+    y0, x0 = math.floor(y), math.floor(x)
     if y0 >= height - 1:
         y0 = y1 = height - 1
         y = float(y0)
