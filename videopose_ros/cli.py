@@ -31,6 +31,12 @@ def _preview(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}")
 
 
+def _bench(args: argparse.Namespace) -> None:
+    from videopose_ros.bench import run_bench
+
+    run_bench(args)
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -60,6 +66,16 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument("--out", default="preview.png", help="output PNG (default preview.png)")
     preview.set_defaults(run=_preview)
 
+    bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
+    bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],
+                       help="model configurations to time (default: paper cpu)")
+    bench.add_argument("--objects", nargs="+", type=_positive, default=[1, 5], help="objects per frame (default: 1 5)")
+    bench.add_argument("--repeats", type=_positive, default=10, help="timed runs per case (default 10)")
+    bench.add_argument("--warmup", type=int, default=3, help="untimed runs first (default 3)")
+    bench.add_argument("--threads", type=_positive, default=None, help="torch intra-op threads (default: torch's)")
+    bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    bench.add_argument("--out", default=None, help="also write the JSON to this file")
+    bench.set_defaults(run=_bench)
     return parser
 
 

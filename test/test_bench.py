@@ -1,0 +1,37 @@
+"""`videopose bench`: JSON with every stage, medians that add up within the total."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+from videopose_ros.bench import STAGES, StageTimer
+
+
+def test_stage_timer_accumulates_per_name() -> None:
+    timer = StageTimer()
+    for _ in range(2):
+        with timer("a"):
+            time.sleep(0.001)
+    with timer("b"):
+        pass
+    assert timer.seconds["a"] >= 0.002 and set(timer.seconds) == {"a", "b"}
+
+
+def test_bench_prints_json_for_each_case() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "videopose_ros.cli", "bench", "--configs", "cpu", "--objects", "1", "2",
+         "--repeats", "2", "--warmup", "0", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    report = json.loads(out.stdout)
+    assert [r["objects"] for r in report["results"]] == [1, 2]
+    for result in report["results"]:
+        assert set(result["stages_ms"]) == set(STAGES)
+        assert all(v > 0 for v in result["stages_ms"].values())
+        # stages run inside the timed step; medians of parts may exceed the median total slightly
+        assert sum(result["stages_ms"].values()) <= 1.5 * result["total_ms"]
+        assert abs(result["fps"] - 1000.0 / result["total_ms"]) < 0.01
+        assert result["input"] == "320x240" and result["parameters"] > 1e6

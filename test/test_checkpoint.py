@@ -1,0 +1,53 @@
+"""Checkpoints round-trip as data (weights_only) and refuse other classes or damaged files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from videopose_ros.data.shapes import YCB_CLASSES
+from videopose_ros.model import ModelConfig, Rois, VideoPose
+from videopose_ros.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+
+TINY = ModelConfig(input_height=64, input_width=64, width=0.125, embed_channels=8, decoder_channels=8,
+                   memory_channels=8, fused_channels=8, head_width=16)
+
+
+def test_round_trip_gives_the_same_outputs(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    model = VideoPose(TINY).eval()
+    save_checkpoint(tmp_path / "m.pt", model, YCB_CLASSES, epoch=3)
+    loaded, classes, extra = load_checkpoint(tmp_path / "m.pt", expected_classes=YCB_CLASSES)
+    assert classes == list(YCB_CLASSES) and extra == {"epoch": 3} and loaded.config == TINY
+    image, pose = torch.rand(1, 3, 64, 64), torch.eye(4)[None]
+    K = torch.tensor([[[60.0, 0.0, 31.5], [0.0, 60.0, 31.5], [0.0, 0.0, 1.0]]])
+    rois = Rois(torch.tensor([[4.0, 4.0, 40.0, 50.0]]), torch.tensor([0]), torch.tensor([5]))
+    with torch.no_grad():
+        a = model.step(image, K, pose, rois).pose.translation
+        b = loaded.step(image, K, pose, rois).pose.translation
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # plain data: loads with weights_only=True, no pickled classes
+    assert set(torch.load(tmp_path / "m.pt", weights_only=True)) == {"format", "config", "classes", "state_dict",
+                                                                      "extra"}
+
+
+def test_refuses_a_checkpoint_for_other_classes(tmp_path: Path) -> None:
+    five = ModelConfig(**{**TINY.to_dict(), "num_classes": 5})
+    save_checkpoint(tmp_path / "five.pt", VideoPose(five), YCB_CLASSES[:5])
+    with pytest.raises(CheckpointError, match="trained for other classes"):
+        load_checkpoint(tmp_path / "five.pt", expected_classes=YCB_CLASSES)
+    with pytest.raises(ValueError, match="class names"):
+        save_checkpoint(tmp_path / "x.pt", VideoPose(five), YCB_CLASSES)
+
+
+def test_damaged_or_foreign_files_are_named(tmp_path: Path) -> None:
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match=r"junk\.pt: not a readable checkpoint"):
+        load_checkpoint(tmp_path / "junk.pt")
+    torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="not a videopose checkpoint"):
+        load_checkpoint(tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="no such file"):
+        load_checkpoint(tmp_path / "missing.pt")

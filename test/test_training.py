@@ -1,0 +1,79 @@
+"""Training signal: gradients reach every trainable part, a tiny model overfits one clip, and
+the optimiser and schedule follow the paper."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch.utils.data import default_collate
+
+from videopose_ros.data.clips import ClipConfig, YCBVideoClips
+from videopose_ros.data.synthetic import SynthConfig, generate_dataset
+from videopose_ros.model import ModelConfig, VideoPose
+from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
+
+TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
+                   memory_channels=8, fused_channels=16, head_width=64)
+
+
+@pytest.fixture(scope="module")
+def one_clip(tmp_path_factory: pytest.TempPathFactory):
+    root = tmp_path_factory.mktemp("overfit")
+    generate_dataset(root, SynthConfig(sequences=1, frames=8, seed=1, width=320, height=240), progress=False,
+                     workers=1)
+    data = YCBVideoClips(root, "train", ClipConfig(clip_length=3, max_step=2, input_height=96, input_width=128,
+                                                   augment=False))
+    batch = default_collate([data[len(data) - 1]])
+    assert batch["valid"].sum() >= 3
+    return batch, class_points(root, data.classes, 200), symmetric_mask(data.classes)
+
+
+@pytest.mark.parametrize("temporal", ["rnn", "convgru"])
+def test_gradients_reach_every_trainable_parameter(one_clip, temporal: str) -> None:
+    batch, points, symmetric = one_clip
+    torch.manual_seed(0)
+    model = VideoPose(ModelConfig(**{**TINY.to_dict(), "temporal": temporal}))
+    clip_loss(model, batch, points, symmetric).total().backward()
+    silent = [name for name, p in model.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    assert not silent, f"no gradient reaches {silent}"
+
+
+@pytest.mark.slow
+def test_tiny_model_overfits_one_clip(one_clip) -> None:
+    batch, points, symmetric = one_clip
+    torch.manual_seed(0)
+    model = VideoPose(TINY)
+    optimizer = make_optimizer(model, lr=1e-3)
+    history = []
+    for _ in range(260):
+        terms = clip_loss(model, batch, points, symmetric)
+        optimizer.zero_grad()
+        terms.total().backward()
+        optimizer.step()
+        history.append(terms.as_floats())
+    first = history[0]["pose"]
+    last = min(h["pose"] for h in history[-20:])
+    assert last < first / 10, (first, last)
+    assert history[-1]["depth"] < history[0]["depth"] and history[-1]["label"] < history[0]["label"]
+
+
+def test_paper_optimiser_and_schedule() -> None:
+    model = VideoPose(TINY)
+    optimizer = make_optimizer(model)
+    group = optimizer.param_groups[0]
+    assert isinstance(optimizer, torch.optim.Adam) and group["lr"] == 5e-4 and group["weight_decay"] == 1e-5
+    scheduler = make_scheduler(optimizer)
+    rates = []
+    for _ in range(200):
+        rates.append(optimizer.param_groups[0]["lr"])
+        optimizer.step()  # no gradients: changes nothing, keeps the documented call order
+        scheduler.step()
+    assert rates[4] == 5e-4 and rates[5] == pytest.approx(4e-4) and rates[10] == pytest.approx(3.2e-4)
+    assert min(rates) == pytest.approx(1e-6) and rates[-1] == pytest.approx(1e-6)
+
+
+def test_frozen_encoder_parameters_are_left_out_of_the_optimiser() -> None:
+    model = VideoPose(ModelConfig(**{**TINY.to_dict(), "freeze_encoder": True}))
+    optimised = {id(p) for g in make_optimizer(model).param_groups for p in g["params"]}
+    assert not any(id(p) in optimised for p in model.encoder.parameters())
+    assert all(id(p) in optimised for p in model.heads.parameters())

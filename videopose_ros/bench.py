@@ -1,0 +1,112 @@
+"""``videopose bench``: forward time per stage of the streaming step, for the paper and the CPU
+configuration, with 1 and 5 objects; the median of repeated runs after warm-up."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import torch
+
+from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
+
+CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU}
+STAGES = ("encoder", "decoders", "roi_align", "warp", "temporal", "heads")
+
+
+class StageTimer:
+    """Collects wall-clock seconds per named stage; the model calls it around each stage."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = defaultdict(float)
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - start
+
+
+def _scene(config: ModelConfig, objects: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Rois]:
+    """A frame, YCB-like intrinsics at the model size, a camera pose and ``objects`` boxes."""
+    h, w = config.input_height, config.input_width
+    generator = torch.Generator().manual_seed(0)
+    image = torch.rand(1, 3, h, w, generator=generator)
+    s = w / 640.0
+    K = torch.tensor([[[1066.778 * s, 0.0, 312.99 * s], [0.0, 1067.487 * s, 241.31 * s], [0.0, 0.0, 1.0]]])
+    size = 0.25 * min(h, w)
+    x = torch.linspace(0.05 * w, 0.95 * w - size, objects)
+    y = torch.linspace(0.1 * h, 0.9 * h - size, objects)
+    boxes = torch.stack([x, y, x + size, y + size], dim=1)
+    rois = Rois(boxes, torch.zeros(objects, dtype=torch.long), torch.arange(objects) % config.num_classes + 1)
+    return image, K, torch.eye(4)[None], rois
+
+
+def bench_config(name: str, config: ModelConfig, objects: int, repeats: int, warmup: int) -> dict:
+    """Median per-stage and total milliseconds of ``VideoPose.step`` with a warm temporal state."""
+    torch.manual_seed(0)
+    model = VideoPose(config).eval()
+    image, K, pose, rois = _scene(config, objects)
+    timer = StageTimer()
+    samples: dict[str, list[float]] = defaultdict(list)
+    with torch.inference_mode():
+        state = model.step(image, K, pose, rois).state
+        for i in range(warmup + repeats):
+            timer.seconds.clear()
+            model.stage_timer = timer
+            start = time.perf_counter()
+            model.step(image, K, pose, rois, state)
+            total = time.perf_counter() - start
+            model.stage_timer = None
+            if i >= warmup:
+                samples["total"].append(total)
+                for stage in STAGES:
+                    samples[stage].append(timer.seconds.get(stage, 0.0))
+    median_ms = {k: 1000.0 * statistics.median(v) for k, v in samples.items()}
+    return {
+        "config": name,
+        "input": f"{config.input_width}x{config.input_height}",
+        "temporal": config.temporal,
+        "objects": objects,
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "stages_ms": {stage: round(median_ms[stage], 3) for stage in STAGES},
+        "total_ms": round(median_ms["total"], 3),
+        "fps": round(1000.0 / median_ms["total"], 2),
+        "repeats": repeats,
+    }
+
+
+def run_bench(args: argparse.Namespace) -> None:
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    results = [
+        bench_config(name, CONFIGS[name], objects, args.repeats, args.warmup)
+        for name in args.configs
+        for objects in args.objects
+    ]
+    report = {
+        "machine": {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
+                    "torch": torch.__version__, "processor": platform.processor() or platform.machine()},
+        "results": results,
+    }
+    text = json.dumps(report, indent=2)
+    if args.out:
+        with open(args.out, "w") as handle:
+            handle.write(text + "\n")
+    if args.json:
+        print(text)
+        return
+    header = f"{'config':8} {'input':9} {'obj':>3} " + " ".join(f"{s:>9}" for s in STAGES) + f" {'total':>9} {'fps':>7}"
+    print(header)
+    for r in results:
+        stages = " ".join(f"{r['stages_ms'][s]:9.2f}" for s in STAGES)
+        print(f"{r['config']:8} {r['input']:9} {r['objects']:3d} {stages} {r['total_ms']:9.2f} {r['fps']:7.2f}")

@@ -1,0 +1,56 @@
+"""Checkpoints as data: the model config, the class names and the state dict, loadable with
+``torch.load(..., weights_only=True)`` so that opening one never runs code."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from videopose_ros.model.config import ModelConfig
+from videopose_ros.model.videopose import VideoPose
+
+FORMAT = "videopose-checkpoint-1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used here; the message names the file and the reason."""
+
+
+def save_checkpoint(path: str | Path, model: VideoPose, classes: Sequence[str], **extra: float | int | str) -> None:
+    """Write ``model`` with its config and class names (plus plain-value metadata such as the epoch)."""
+    if len(classes) != model.config.num_classes:
+        raise ValueError(f"{len(classes)} class names for a model of {model.config.num_classes} classes")
+    payload = {"format": FORMAT, "config": model.config.to_dict(), "classes": list(classes),
+               "state_dict": model.state_dict(), "extra": dict(extra)}
+    torch.save(payload, Path(path))
+
+
+def load_checkpoint(
+    path: str | Path, expected_classes: Sequence[str] | None = None, map_location: str = "cpu"
+) -> tuple[VideoPose, list[str], dict]:
+    """The model (in eval mode), its class names and the metadata. With ``expected_classes``, a
+    checkpoint trained for other classes (or another order) is refused."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such file")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # torch raises pickle, zip and runtime errors for damaged files
+        raise CheckpointError(f"{path}: not a readable checkpoint ({exc.__class__.__name__}: {exc})") from exc
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a videopose checkpoint (format {FORMAT!r} expected)")
+    classes = list(payload["classes"])
+    if expected_classes is not None and classes != list(expected_classes):
+        missing = sorted(set(expected_classes) - set(classes))
+        raise CheckpointError(
+            f"{path}: trained for other classes ({len(classes)} classes; missing {missing[:5]}"
+            f"{' ...' if len(missing) > 5 else ''}{'; order differs' if not missing else ''})"
+        )
+    try:
+        model = VideoPose(ModelConfig.from_dict(payload["config"]))
+        model.load_state_dict(payload["state_dict"])
+    except (TypeError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"{path}: config and weights do not fit ({exc})") from exc
+    return model.eval(), classes, dict(payload.get("extra", {}))
