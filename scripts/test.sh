@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 ruff check .
-python -m pytest "$@"
+python -m pytest --runslow "$@"
