@@ -166,3 +166,18 @@ def test_cli_rejects_bad_arguments_with_one_line(tmp_path: Path) -> None:
         capture_output=True, text=True,
     )
     assert out.returncode != 0 and "must be at least 1" in out.stderr
+
+
+def test_cli_preview_writes_a_picture_and_names_a_missing_dataset(synthetic_root: Path, tmp_path: Path) -> None:
+    import cv2
+
+    out = tmp_path / "preview.png"
+    subprocess.run([sys.executable, "-m", "videopose_ros.cli", "preview", str(synthetic_root), "--sequence", "0001",
+                    "--frames", "1", "6", "--out", str(out)], capture_output=True, text=True, check=True)
+    image = cv2.imread(str(out))
+    assert image is not None and image.shape[0] > 200 and image.shape[1] > 600
+    missing = subprocess.run([sys.executable, "-m", "videopose_ros.cli", "preview", str(tmp_path / "nowhere")],
+                             capture_output=True, text=True)
+    assert missing.returncode == 2
+    lines = missing.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nowhere" in lines[0] and lines[0].startswith("videopose preview: error:")

@@ -72,7 +72,6 @@ class TableTexture:
         self.floor = _to_uint8((0.8 + 0.2 * tiles + 0.1 * _value_noise(rng, size, 16))[..., None] * floor_tint)
 
 
-
 class Renderer:
     """Renders scenes for one camera (intrinsics and image size fixed)."""
 
