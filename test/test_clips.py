@@ -90,5 +90,15 @@ def test_augmented_items_differ_by_epoch_but_repeat_for_the_same_epoch(clip_root
 
 
 def test_too_short_sequences_are_a_clear_error(clip_root: Path) -> None:
-    with pytest.raises(DatasetError, match="no sequence has 20 frames"):
+    with pytest.raises(DatasetError, match="no key frame has 19 frames before it"):
         clips.YCBVideoClips(clip_root, "train", clips.ClipConfig(clip_length=20))
+
+
+def test_sparse_key_frames_take_their_history_from_the_sequence_folder(clip_root: Path) -> None:
+    # keyframe.txt lists every 5th frame of the validation sequence: 0001/000005 and 0001/000010
+    data = clips.YCBVideoClips(clip_root, "keyframe", clips.ClipConfig(clip_length=5, max_step=2, augment=False))
+    assert data.keys == [("0001", 4), ("0001", 9)]
+    item = data[1]
+    assert item["frames"].shape[0] == 5
+    last = load_frame(clip_root, "0001/000010")
+    np.testing.assert_allclose(item["camera_poses"][-1].numpy(), last.camera_pose)

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from videopose_ros.data.ycb_video import DatasetError, Frame, load_classes, load_frame, read_image_set
+from videopose_ros.data.ycb_video import DatasetError, Frame, list_frames, load_classes, load_frame, read_image_set
 from videopose_ros.geometry import matrix_to_quat, scale_intrinsics, scale_pixels
 
 
@@ -101,17 +101,23 @@ class YCBVideoClips(Dataset):
                  seed: int = 0) -> None:
         self.root, self.config, self.seed = Path(root), config, seed
         self.classes = load_classes(root)
-        by_sequence: dict[str, list[str]] = {}
-        for frame_id in read_image_set(root, image_set):
-            by_sequence.setdefault(frame_id.split("/")[0], []).append(frame_id)
-        self.sequences = {s: sorted(ids) for s, ids in by_sequence.items()}
-        self.keys = [
-            (s, i) for s, ids in self.sequences.items() for i in range(len(ids))
-            if feasible_steps(i, config.clip_length, config.max_step)
-        ]
+        keyframes = read_image_set(root, image_set)
+        # The clip's earlier frames come from the sequence folder, so that sparse image sets
+        # (keyframe.txt) still get their full history.
+        self.sequences = {s: list_frames(root, s) for s in sorted({f.split("/")[0] for f in keyframes})}
+        position = {s: {f: i for i, f in enumerate(ids)} for s, ids in self.sequences.items()}
+        self.keys = []
+        for frame_id in keyframes:
+            sequence = frame_id.split("/")[0]
+            if frame_id not in position[sequence]:
+                raise DatasetError(f"{self.root / 'image_sets' / (image_set + '.txt')}: {frame_id} is not on disk")
+            index = position[sequence][frame_id]
+            if feasible_steps(index, config.clip_length, config.max_step):
+                self.keys.append((sequence, index))
         if not self.keys:
             raise DatasetError(
-                f"{self.root / 'image_sets' / (image_set + '.txt')}: no sequence has {config.clip_length} frames"
+                f"{self.root / 'image_sets' / (image_set + '.txt')}: no key frame has {config.clip_length - 1} "
+                "frames before it"
             )
         self._epoch = 0
 
