@@ -38,8 +38,9 @@ def save_preview(root: str | Path, frame_ids: list[str], out: str | Path) -> Non
             for end, colour in zip(axes_uv[1:], ("r", "g", "b"), strict=True):
                 row[0].plot([axes_uv[0, 0], end[0]], [axes_uv[0, 1], end[1]], color=colour, linewidth=1.5)
         row[0].set_title(f"{frame_id}: colour, GT poses ({len(frame.class_ids)} objects)")
-        known = frame.depth[frame.depth > 0]
-        top = float(np.percentile(known, 90)) if known.size else 1.0  # keep the far floor from flattening it
+        # scale to the objects (and a little beyond), so that a far floor does not flatten them
+        on_objects = frame.depth[(frame.label > 0) & (frame.depth > 0)]
+        top = float(on_objects.max()) + 0.3 if on_objects.size else None
         shown = row[1].imshow(np.where(frame.depth > 0, frame.depth, np.nan), cmap="viridis", vmax=top)
         fig.colorbar(shown, ax=row[1], fraction=0.035, label="m")
         row[1].set_title("depth")

@@ -181,15 +181,19 @@ def _sample_ellipsoid(rng: np.random.Generator, n: int, s: np.ndarray) -> np.nda
 
 @dataclass(frozen=True)
 class Appearance:
-    """Procedural albedo: a base colour, a pattern in a second colour, and optionally a marker patch
-    at a fixed place that breaks the shape's symmetry (for objects whose real texture does)."""
+    """Procedural albedo: a base colour and a pattern in a second colour. Objects whose real
+    texture has no symmetry (``symmetric=False``) also get a marker patch at a fixed place and a
+    brightness gradient along a direction no shape symmetry preserves, so that no rotation that
+    maps the shape onto itself leaves it looking the same. Symmetric objects get patterns that
+    their shape's symmetries leave unchanged."""
 
     base: tuple[float, float, float]
     second: tuple[float, float, float]
-    pattern: Literal["plain", "stripes", "bands", "checker", "label", "grain"]
+    pattern: Literal["plain", "stripes", "bands", "checker", "label", "grain", "rings"]
     frequency: float = 40.0
     marker: tuple[float, float, float] | None = None  # object-frame point the marker is centred on
     marker_radius: float = 0.02
+    symmetric: bool = False
 
 
 @dataclass(frozen=True)
@@ -280,31 +284,38 @@ def _shapes() -> dict[str, ClassShape]:
                              A((0.15, 0.35, 0.75), (0.10, 0.20, 0.50), "bands", 20, (-0.054, 0.0, 0.05), 0.025)),
         "021_bleach_cleanser": ((_box(0.0325, 0.049, 0.095, (0, 0, -0.025)), _cyl(0.018, 0.018, 0.03, (0, 0.02, 0.1))),
                                 A((0.95, 0.95, 0.95), (0.15, 0.30, 0.80), "bands", 25, (0.0325, 0.0, -0.02), 0.025)),
-        "024_bowl": ((_ell(0.0795, 0.0795, 0.0265),), A((0.80, 0.12, 0.12), (0.80, 0.12, 0.12), "plain")),
+        "024_bowl": ((_ell(0.0795, 0.0795, 0.0265),),
+                     A((0.80, 0.12, 0.12), (0.90, 0.35, 0.30), "rings", 120, symmetric=True)),
         "025_mug": ((_cyl(0.04, 0.04, 0.041), _box(0.008, 0.012, 0.025, (0.048, 0.0, 0.0))),
                     A((0.75, 0.10, 0.10), (0.95, 0.95, 0.95), "bands", 40, (-0.04, 0.0, 0.01), 0.015)),
         "035_power_drill": ((_box(0.093, 0.029, 0.03, (0.0, 0.0, 0.06)),
                              _box(0.025, 0.025, 0.065, (-0.035, 0.0, -0.035)),
                              _cyl(0.012, 0.012, 0.02, (0.113, 0.0, 0.06), _rot("y", 90))),
                             A((0.15, 0.15, 0.15), (0.90, 0.60, 0.10), "stripes", 20, (0.05, 0.029, 0.06), 0.02)),
-        "036_wood_block": ((_box(0.0425, 0.0425, 0.1),), A((0.75, 0.60, 0.40), (0.60, 0.45, 0.28), "grain", 60)),
+        "036_wood_block": ((_box(0.0425, 0.0425, 0.1),),
+                           A((0.75, 0.60, 0.40), (0.60, 0.45, 0.28), "grain", 60, symmetric=True)),
         "037_scissors": ((_box(0.05, 0.008, 0.005, (0.05, 0.0, 0.0)), _ell(0.03, 0.022, 0.007, (-0.03, 0.022, 0.0)),
                           _ell(0.03, 0.022, 0.007, (-0.03, -0.022, 0.0))),
                          A((0.75, 0.75, 0.78), (0.20, 0.35, 0.80), "plain", 0, (-0.03, 0.022, 0.007), 0.02)),
         "040_large_marker": ((_cyl(0.009, 0.009, 0.0605),),
-                             A((0.92, 0.92, 0.92), (0.10, 0.10, 0.10), "bands", 30, (0.0, 0.0, 0.055), 0.008)),
+                             A((0.92, 0.92, 0.92), (0.10, 0.10, 0.10), "label", 40, (0.009, 0.0, 0.03), 0.008)),
         "051_large_clamp": ((_box(0.06, 0.012, 0.018, (0.0, 0.06, 0.0)), _box(0.012, 0.06, 0.018),
                              _box(0.05, 0.012, 0.018, (0.0, -0.06, 0.0))),
-                            A((0.12, 0.12, 0.12), (0.12, 0.12, 0.12), "plain")),
+                            A((0.12, 0.12, 0.12), (0.12, 0.12, 0.12), "plain", symmetric=True)),
         "052_extra_large_clamp": ((_box(0.08, 0.015, 0.0185, (0.0, 0.08, 0.0)), _box(0.015, 0.08, 0.0185),
                                    _box(0.07, 0.015, 0.0185, (0.0, -0.08, 0.0))),
-                                  A((0.10, 0.10, 0.10), (0.95, 0.60, 0.10), "plain")),
-        "061_foam_brick": ((_box(0.025, 0.0375, 0.025),), A((0.85, 0.20, 0.15), (0.85, 0.20, 0.15), "plain")),
+                                  A((0.16, 0.19, 0.27), (0.16, 0.19, 0.27), "plain", symmetric=True)),
+        "061_foam_brick": ((_box(0.025, 0.0375, 0.025),),
+                           A((0.85, 0.20, 0.15), (0.85, 0.20, 0.15), "plain", symmetric=True)),
     }
     return {name: ClassShape(name, prims, app) for name, (prims, app) in defs.items()}
 
 
 CLASS_SHAPES: dict[str, ClassShape] = _shapes()
+
+
+#: A direction no symmetry of the shapes preserves (they are symmetric about the object axes only).
+_SIDE_AXIS = np.array([0.36, 0.48, 0.80])
 
 
 def albedo(shape: ClassShape, points: np.ndarray) -> np.ndarray:
@@ -321,12 +332,19 @@ def albedo(shape: ClassShape, points: np.ndarray) -> np.ndarray:
         mix = ((np.floor(f * x / np.pi) + np.floor(f * y / np.pi) + np.floor(f * z / np.pi)) % 2).astype(float)
     elif app.pattern == "label":  # a printed label: a helical band, different at every azimuth
         mix = (np.sin(np.arctan2(y, x) + f * z) > 0.2).astype(float)
+    elif app.pattern == "grain" and app.symmetric:  # unchanged by half turns and by quarter turns about z
+        mix = 0.5 + 0.5 * np.sin(f * np.abs(z) + 3 * np.sin(11 * (np.abs(x) + np.abs(y))))
     elif app.pattern == "grain":
         mix = 0.5 + 0.5 * np.sin(f * x + 3 * np.sin(11 * z + 7 * y))
+    elif app.pattern == "rings":  # unchanged by any rotation about z
+        mix = (np.sin(f * np.hypot(x, y)) > 0).astype(float)
     else:
         mix = np.zeros(len(points))
     colour = base * (1 - mix[:, None]) + second * mix[:, None]
     if app.marker is not None:
         near = np.linalg.norm(points - np.asarray(app.marker), axis=1) < app.marker_radius
         colour[near] = 1.0 - base
+    if not app.symmetric:
+        side = np.tanh(points @ _SIDE_AXIS / 0.02)[:, None]  # -1 .. 1 across the object
+        colour = np.clip(colour * (0.8 + 0.2 * side) + 0.1 * side, 0.0, 1.0)
     return colour
