@@ -35,3 +35,11 @@ def test_bench_prints_json_for_each_case() -> None:
         assert sum(result["stages_ms"].values()) <= 1.5 * result["total_ms"]
         assert abs(result["fps"] - 1000.0 / result["total_ms"]) < 0.01
         assert result["input"] == "320x240" and result["parameters"] > 1e6
+
+
+def test_bench_names_a_bad_device_in_one_line() -> None:
+    out = subprocess.run([sys.executable, "-m", "videopose_ros.cli", "bench", "--device", "gpu", "--configs", "cpu"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("videopose bench: error: --device gpu")

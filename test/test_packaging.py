@@ -55,3 +55,27 @@ def test_videopose_console_script_is_on_the_venv_path() -> None:
     script = Path(sys.executable).parent / "videopose"
     out = subprocess.run([str(script), "synth", "--help"], capture_output=True, text=True, check=True)
     assert "--sequences" in out.stdout and "--seed" in out.stdout
+
+
+def test_every_requirement_is_pinned() -> None:
+    lines = [line.split("#")[0].strip() for line in (REPO / "requirements.txt").read_text().splitlines()]
+    requirements = [line for line in lines if line]
+    assert requirements and all("==" in line for line in requirements), requirements
+
+
+def test_ros_stack_from_the_requirements_runs_a_node_on_loopback() -> None:
+    """Every exec_depend of package.xml imports, and rclpy starts a node (DDS on this machine only)."""
+    script = (
+        "import rclpy, sensor_msgs.msg, geometry_msgs.msg, nav_msgs.msg, std_msgs.msg, std_srvs.srv, "
+        "visualization_msgs.msg, diagnostic_msgs.msg\n"
+        "rclpy.init()\n"
+        "node = rclpy.create_node('videopose_env_check')\n"
+        "pub = node.create_publisher(geometry_msgs.msg.PoseArray, 'poses', 1)\n"
+        "print(node.get_fully_qualified_name(), pub.topic_name)\n"
+        "node.destroy_node()\n"
+        "rclpy.shutdown()\n"
+    )
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "71"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["/videopose_env_check", "/poses"]

@@ -21,22 +21,36 @@ CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU}
 STAGES = ("encoder", "decoders", "roi_align", "warp", "temporal", "heads")
 
 
+_CPU = torch.device("cpu")
+
+
+def _synchronise(device: torch.device) -> None:
+    """Wait for queued GPU work, so that wall-clock times cover it (a no-op on the CPU)."""
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
 class StageTimer:
     """Collects wall-clock seconds per named stage; the model calls it around each stage."""
 
-    def __init__(self) -> None:
+    def __init__(self, device: torch.device = _CPU) -> None:
+        self.device = device
         self.seconds: dict[str, float] = defaultdict(float)
 
     @contextmanager
     def __call__(self, name: str) -> Iterator[None]:
+        _synchronise(self.device)
         start = time.perf_counter()
         try:
             yield
         finally:
+            _synchronise(self.device)
             self.seconds[name] += time.perf_counter() - start
 
 
-def _scene(config: ModelConfig, objects: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Rois]:
+def _scene(
+    config: ModelConfig, objects: int, device: torch.device
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, Rois]:
     """A frame, YCB-like intrinsics at the model size, a camera pose and ``objects`` boxes."""
     h, w = config.input_height, config.input_width
     generator = torch.Generator().manual_seed(0)
@@ -47,24 +61,29 @@ def _scene(config: ModelConfig, objects: int) -> tuple[torch.Tensor, torch.Tenso
     x = torch.linspace(0.05 * w, 0.95 * w - size, objects)
     y = torch.linspace(0.1 * h, 0.9 * h - size, objects)
     boxes = torch.stack([x, y, x + size, y + size], dim=1)
-    rois = Rois(boxes, torch.zeros(objects, dtype=torch.long), torch.arange(objects) % config.num_classes + 1)
-    return image, K, torch.eye(4)[None], rois
+    rois = Rois(boxes.to(device), torch.zeros(objects, dtype=torch.long, device=device),
+                (torch.arange(objects) % config.num_classes + 1).to(device))
+    return image.to(device), K.to(device), torch.eye(4, device=device)[None], rois
 
 
-def bench_config(name: str, config: ModelConfig, objects: int, repeats: int, warmup: int) -> dict:
+def bench_config(
+    name: str, config: ModelConfig, objects: int, repeats: int, warmup: int, device: torch.device
+) -> dict:
     """Median per-stage and total milliseconds of ``VideoPose.step`` with a warm temporal state."""
     torch.manual_seed(0)
-    model = VideoPose(config).eval()
-    image, K, pose, rois = _scene(config, objects)
-    timer = StageTimer()
+    model = VideoPose(config).eval().to(device)
+    image, K, pose, rois = _scene(config, objects, device)
+    timer = StageTimer(device)
     samples: dict[str, list[float]] = defaultdict(list)
     with torch.inference_mode():
         state = model.step(image, K, pose, rois).state
         for i in range(warmup + repeats):
             timer.seconds.clear()
             model.stage_timer = timer
+            _synchronise(device)
             start = time.perf_counter()
             model.step(image, K, pose, rois, state)
+            _synchronise(device)
             total = time.perf_counter() - start
             model.stage_timer = None
             if i >= warmup:
@@ -74,6 +93,7 @@ def bench_config(name: str, config: ModelConfig, objects: int, repeats: int, war
     median_ms = {k: 1000.0 * statistics.median(v) for k, v in samples.items()}
     return {
         "config": name,
+        "device": str(device),
         "input": f"{config.input_width}x{config.input_height}",
         "temporal": config.temporal,
         "objects": objects,
@@ -88,14 +108,21 @@ def bench_config(name: str, config: ModelConfig, objects: int, repeats: int, war
 def run_bench(args: argparse.Namespace) -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
+    try:
+        device = torch.device(args.device)
+    except RuntimeError as exc:
+        raise ValueError(f"--device {args.device}: {exc}") from exc
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: this torch build sees no CUDA device")
     results = [
-        bench_config(name, CONFIGS[name], objects, args.repeats, args.warmup)
+        bench_config(name, CONFIGS[name], objects, args.repeats, args.warmup, device)
         for name in args.configs
         for objects in args.objects
     ]
     report = {
         "machine": {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-                    "torch": torch.__version__, "processor": platform.processor() or platform.machine()},
+                    "torch": torch.__version__, "processor": platform.processor() or platform.machine(),
+                    "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"},
         "results": results,
     }
     text = json.dumps(report, indent=2)
