@@ -76,7 +76,7 @@ class ClipOutput:
     label_logits: torch.Tensor  # (B, T, C + 1, H, W)
 
 
-def astuple_shallow(maps: FrameMaps) -> tuple[torch.Tensor, ...]:
+def _shallow_fields(maps: FrameMaps) -> tuple[torch.Tensor, ...]:
     """The fields of ``maps`` in order, without copying (``dataclasses.astuple`` deep-copies)."""
     return tuple(getattr(maps, f.name) for f in fields(maps))
 
@@ -208,7 +208,7 @@ class VideoPose(nn.Module):
         state: TemporalState | None = None
         outputs: list[PoseOutput] = []
         for t in range(T):
-            maps_t = FrameMaps(*(_frame(x, B, T, t) for x in astuple_shallow(maps_all)))
+            maps_t = FrameMaps(*(_frame(x, B, T, t) for x in _shallow_fields(maps_all)))
             rois = Rois(boxes[:, t].reshape(-1, 4), batch_index, ids)
             pose, state = self.temporal_step(maps_t, rois, K, camera_poses[:, t], state)
             outputs.append(pose)
