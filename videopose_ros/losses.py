@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 from torch.nn import functional as F
@@ -19,13 +19,16 @@ from torch.nn import functional as F
 from videopose_ros.geometry import quat_to_matrix
 
 
+def _mean(values: torch.Tensor) -> torch.Tensor:
+    """Mean of ``values``; 0 (still part of the graph) when there are none, e.g. a clip without objects."""
+    return values.mean() if values.numel() else values.sum() * 0.0
+
+
 def depth_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean absolute error (m) over pixels with known depth; ``pred`` (B, 1, H, W) or (B, H, W)."""
     pred = pred.reshape(target.shape)
     valid = target > 0
-    if not valid.any():
-        return pred.sum() * 0.0
-    return (pred[valid] - target[valid]).abs().mean()
+    return _mean((pred[valid] - target[valid]).abs())
 
 
 def label_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -48,8 +51,6 @@ def pose_loss(
 ) -> torch.Tensor:
     """Mean over objects of the mean squared model-point distance (m^2); ``symmetric`` (R,) bool
     selects the closest-point form. ``points`` (R, M, 3) are each object's model points."""
-    if q_est.shape[0] == 0:
-        return q_est.sum() * 0.0
     est = posed_points(q_est, t_est, points)
     gt = posed_points(q_gt, t_gt, points)
     matched = ((est - gt) ** 2).sum(-1).mean(-1)
@@ -57,22 +58,18 @@ def pose_loss(
         sym = symmetric.bool()
         closest = torch.cdist(gt[sym], est[sym]).pow(2).min(dim=-1).values.mean(-1)
         matched = matched.masked_scatter(sym, closest)
-    return matched.mean()
+    return _mean(matched)
 
 
 def quaternion_norm_loss(q_est: torch.Tensor) -> torch.Tensor:
     """L_reg = mean |1 - ||q~|| |."""
-    if q_est.shape[0] == 0:
-        return q_est.sum() * 0.0
-    return (1.0 - q_est.norm(dim=-1)).abs().mean()
+    return _mean((1.0 - q_est.norm(dim=-1)).abs())
 
 
 def inner_product_loss(q_est: torch.Tensor, q_gt: torch.Tensor) -> torch.Tensor:
     """L_inner_prod = mean (1 - |<q~ / ||q~||, q>|)."""
-    if q_est.shape[0] == 0:
-        return q_est.sum() * 0.0
     unit = q_est / q_est.norm(dim=-1, keepdim=True).clamp(min=1e-8)
-    return (1.0 - (unit * q_gt).sum(-1).abs()).mean()
+    return _mean(1.0 - (unit * q_gt).sum(-1).abs())
 
 
 @dataclass(frozen=True)
@@ -93,16 +90,10 @@ class LossTerms:
     inner_prod: torch.Tensor
 
     def total(self, weights: LossWeights = LossWeights()) -> torch.Tensor:
-        return (
-            weights.depth * self.depth
-            + weights.label * self.label
-            + weights.pose * self.pose
-            + weights.reg * self.reg
-            + weights.inner_prod * self.inner_prod
-        )
+        return sum(getattr(weights, f.name) * getattr(self, f.name) for f in fields(self))  # type: ignore[return-value]
 
     def as_floats(self) -> dict[str, float]:
-        return {name: float(getattr(self, name).detach()) for name in ("depth", "label", "pose", "reg", "inner_prod")}
+        return {f.name: float(getattr(self, f.name).detach()) for f in fields(self)}
 
 
 def videopose_loss(

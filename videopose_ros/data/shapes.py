@@ -67,9 +67,7 @@ class Primitive:
         if self.kind == "box":
             return 8.0 * (a * b + b * c + a * c)
         if self.kind == "cylinder":
-            h = 2.0 * c
-            perimeter = np.pi * (3 * (a + b) - np.sqrt((3 * a + b) * (a + 3 * b)))  # Ramanujan
-            return 2.0 * np.pi * a * b + perimeter * h
+            return 2.0 * np.pi * a * b + _cylinder_side_area(np.asarray(self.size))
         p = 1.6075  # Knud Thomsen's approximation
         return 4.0 * np.pi * (((a * b) ** p + (a * c) ** p + (b * c) ** p) / 3.0) ** (1.0 / p)
 
@@ -145,6 +143,7 @@ _INTERSECTORS = {"box": _box_intersect, "ellipsoid": _ellipsoid_intersect, "cyli
 
 
 def _cylinder_side_area(s: np.ndarray) -> float:
+    """Side area of an elliptic cylinder (rx, ry, half height), Ramanujan's perimeter times height."""
     a, b = s[0], s[1]
     return float(np.pi * (3 * (a + b) - np.sqrt((3 * a + b) * (a + 3 * b))) * 2 * s[2])
 
