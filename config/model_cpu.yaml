@@ -14,3 +14,5 @@ model:
   fused_channels: 128
   head_width: 256
   freeze_encoder: false
+  rotation: allocentric
+  tz: roi_depth

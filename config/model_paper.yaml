@@ -14,3 +14,5 @@ model:
   fused_channels: 256
   head_width: 512
   freeze_encoder: false
+  rotation: egocentric
+  tz: absolute

@@ -7,6 +7,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from videopose_ros.data.ycb_video import DatasetError
+from videopose_ros.model.checkpoint import CheckpointError
 
 
 def _synth(args: argparse.Namespace) -> None:
@@ -35,6 +36,24 @@ def _bench(args: argparse.Namespace) -> None:
     from videopose_ros.bench import run_bench
 
     run_bench(args)
+
+
+def _train(args: argparse.Namespace) -> None:
+    from videopose_ros.train_config import TrainConfig, apply_overrides
+    from videopose_ros.trainer import load_training_state, train
+
+    overrides = list(args.overrides)
+    if args.data:
+        overrides.append(f"data.root={args.data}")
+    if args.config:
+        config = TrainConfig.from_yaml(args.config, overrides)
+    elif args.resume:
+        config = apply_overrides(TrainConfig.from_dict(load_training_state(args.resume)["training"]["config"]),
+                                 overrides)
+    else:
+        raise ValueError("give --config CONFIG.yaml (or --resume CKPT to continue with its own config)")
+    last = train(config, args.out, resume=args.resume, device=args.device, progress=not args.quiet)
+    print(f"wrote {last}")
 
 
 def _positive(text: str) -> int:
@@ -66,6 +85,20 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument("--out", default="preview.png", help="output PNG (default preview.png)")
     preview.set_defaults(run=_preview)
 
+    train = sub.add_parser(
+        "train", help="train VideoPose on a dataset in YCB-Video's layout (also under torchrun)",
+        description="Train VideoPose. Settings come from --config and may be overridden as section.key=value "
+        "(or key=value where the name is unique), e.g. schedule.max_steps=100 temporal=none.")
+    train.add_argument("--config", help="training YAML (e.g. config/train_cpu.yaml)")
+    train.add_argument("--data", help="dataset root (overrides data.root)")
+    train.add_argument("--out", default="out/train", 
+                       help="folder for last.pt, log.jsonl, config.yaml (default out/train)")
+    train.add_argument("--resume", help="training checkpoint to continue from exactly")
+    train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
+    train.set_defaults(run=_train)
+
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
     bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],
                        help="model configurations to time (default: paper cpu)")
@@ -85,7 +118,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     run: Callable[[argparse.Namespace], None] = args.run
     try:
         run(args)
-    except (DatasetError, ValueError, OSError) as exc:
+    except (DatasetError, CheckpointError, ValueError, OSError) as exc:
         print(f"videopose {args.command}: error: {exc}", file=sys.stderr)
         sys.exit(2)
 

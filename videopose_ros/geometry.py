@@ -162,6 +162,22 @@ def center_from_translation(t: Array, K: Array) -> tuple[Array, Array]:
     return project(t[..., None, :], K)[..., 0, :], t[..., 2]
 
 
+def ray_rotation(center: Array, K: Array) -> Array:
+    """Quaternions (..., 4), (w, x, y, z), of the smallest rotation taking the optical axis +z onto
+    the viewing ray through pixel ``center`` (..., 2).
+
+    An allocentric rotation (the object's rotation as seen along its own viewing ray) becomes
+    the camera-frame one as ``quat_multiply(ray_rotation(c, K), q_allo)``: a crop looks the same
+    wherever it lies in the image, so the network regresses the allocentric form.
+    """
+    ray = backproject(_asarray(center)[..., None, :], _asarray(center)[..., :1] * 0 + 1, K)[..., 0, :]
+    xp = _xp(ray)
+    ray = ray / xp.sqrt((ray * ray).sum(-1, keepdims=True))
+    # q = normalise(1 + z.r, z x r) with z = (0, 0, 1): z x r = (-r_y, r_x, 0); r_z > 0 in front.
+    q = xp.stack([1 + ray[..., 2], -ray[..., 1], ray[..., 0], 0 * ray[..., 0]], -1)
+    return q / xp.sqrt((q * q).sum(-1, keepdims=True))
+
+
 def scale_intrinsics(K: Array, sx: float, sy: float) -> Array:
     """Intrinsics (..., 3, 3) after resizing the image by (sx, sy), pixel centres kept aligned:
     u' = (u + 0.5) * sx - 0.5. Pixel coordinates (boxes included) map with ``scale_pixels``."""

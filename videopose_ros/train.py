@@ -36,13 +36,16 @@ def symmetric_mask(classes: Sequence[str], symmetric: Iterable[str] = SYMMETRIC_
 
 
 def clip_loss(
-    model: VideoPose, batch: dict[str, torch.Tensor], points: torch.Tensor, symmetric: torch.Tensor
+    model: VideoPose | torch.nn.parallel.DistributedDataParallel,
+    batch: dict[str, torch.Tensor],
+    points: torch.Tensor,
+    symmetric: torch.Tensor,
 ) -> LossTerms:
     """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the five loss terms
     over all frames and all valid objects."""
     frames = batch["frames"]
     dtype = frames.dtype
-    out = model.forward_clip(
+    out = model(
         frames, batch["K"].to(dtype), batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"]
     )
     B, T, N = batch["boxes"].shape[:3]
@@ -62,14 +65,16 @@ def clip_loss(
     )
 
 
-def make_optimizer(model: torch.nn.Module, lr: float = LEARNING_RATE) -> torch.optim.Optimizer:
+def make_optimizer(
+    model: torch.nn.Module, lr: float = LEARNING_RATE, weight_decay: float = WEIGHT_DECAY
+) -> torch.optim.Optimizer:
     """Adam with the paper's learning rate and weight decay, over the parameters that train."""
-    return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=WEIGHT_DECAY)
+    return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=weight_decay)
 
 
-def make_scheduler(optimizer: torch.optim.Optimizer) -> torch.optim.lr_scheduler.LambdaLR:
+def make_scheduler(
+    optimizer: torch.optim.Optimizer, decay: float = LR_DECAY, every: int = LR_DECAY_EVERY, floor: float = LR_FLOOR
+) -> torch.optim.lr_scheduler.LambdaLR:
     """lr x 0.8 every 5 epochs (call ``step()`` once per epoch), never below 1e-6."""
     base = optimizer.param_groups[0]["lr"]
-    return torch.optim.lr_scheduler.LambdaLR(
-        optimizer, lambda epoch: max(LR_DECAY ** (epoch // LR_DECAY_EVERY), LR_FLOOR / base)
-    )
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda epoch: max(decay ** (epoch // every), floor / base))

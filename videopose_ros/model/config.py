@@ -9,6 +9,8 @@ from typing import Any, Literal
 import yaml
 
 TemporalKind = Literal["none", "rnn", "convgru"]
+RotationKind = Literal["egocentric", "allocentric"]
+TzKind = Literal["absolute", "roi_depth"]
 
 
 @dataclass(frozen=True)
@@ -28,10 +30,16 @@ class ModelConfig:
     fused_channels: int = 256
     head_width: int = 512
     freeze_encoder: bool = False
+    rotation: RotationKind = "egocentric"  # the paper's; "allocentric": relative to the viewing ray
+    tz: TzKind = "absolute"  # the paper's; "roi_depth": a correction of the depth decoder in the ROI
 
     def __post_init__(self) -> None:
         if self.temporal not in ("none", "rnn", "convgru"):
             raise ValueError(f"temporal must be none, rnn or convgru, got {self.temporal!r}")
+        if self.rotation not in ("egocentric", "allocentric"):
+            raise ValueError(f"rotation must be egocentric or allocentric, got {self.rotation!r}")
+        if self.tz not in ("absolute", "roi_depth"):
+            raise ValueError(f"tz must be absolute or roi_depth, got {self.tz!r}")
         if self.input_height % 16 or self.input_width % 16:
             raise ValueError(f"input size must be a multiple of 16, got {self.input_width}x{self.input_height}")
         if not 0 < self.width <= 4:
@@ -62,8 +70,9 @@ class ModelConfig:
 
 #: The paper's network (VGG-16 at 640x480).
 PAPER = ModelConfig()
-#: A CPU-sized variant: quarter-width VGG at 320x240, narrower temporal block and heads.
+#: A CPU-sized variant: quarter-width VGG at 320x240, narrower temporal block and heads, and the
+#: allocentric rotation and ROI-depth Tz that train in far fewer steps (README, "Training").
 CPU = ModelConfig(
     input_height=240, input_width=320, width=0.25, embed_channels=32, decoder_channels=32,
-    memory_channels=64, fused_channels=128, head_width=256,
+    memory_channels=64, fused_channels=128, head_width=256, rotation="allocentric", tz="roi_depth",
 )

@@ -2,7 +2,16 @@
 
 Translation: a shared hidden layer, then separate last layers for (Δcx, Δcy) (2n outputs) and Tz
 (n outputs). Rotation: a hidden layer, then a quaternion per class (4n outputs). The outputs of
-each ROI's own class are selected. Δc is predicted in units of the box size; Tz through softplus.
+each ROI's own class are selected. Δc is predicted in units of the box size.
+
+Two choices are configurable (``ModelConfig``), each with the paper's form as the default:
+- ``rotation``: ``egocentric`` regresses the camera-frame quaternion (the paper); ``allocentric``
+  regresses the rotation relative to the viewing ray through the predicted centre and converts
+  it, so that the same crop appearance maps to the same output wherever the object lies in the
+  image (as 3D-RCNN, CDPN and GDR-Net do);
+- ``tz``: ``absolute`` gives Tz = softplus(raw) (the paper); ``roi_depth`` gives
+  Tz = d_roi · exp(raw), anchored at the depth decoder's estimate inside the ROI (the median of
+  the central cells), so that the head learns a small correction instead of an absolute depth.
 """
 
 from __future__ import annotations
@@ -13,12 +22,14 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from videopose_ros.geometry import translation_from_center
+from videopose_ros.geometry import quat_multiply, ray_rotation, translation_from_center
+
+SOFTPLUS_ONE_METRE = 0.5413  # softplus(0.5413) = 1.0
 
 
 @dataclass
 class PoseOutput:
-    quaternion: torch.Tensor  # (R, 4) raw (w, x, y, z); normalise for the rotation
+    quaternion: torch.Tensor  # (R, 4) raw (w, x, y, z), camera frame; normalise for the rotation
     translation: torch.Tensor  # (R, 3) metres, camera frame
     center: torch.Tensor  # (R, 2) predicted object-centre pixel
     tz: torch.Tensor  # (R,)
@@ -30,10 +41,21 @@ def _select(out: torch.Tensor, class_ids: torch.Tensor, size: int) -> torch.Tens
     return per_class[torch.arange(out.shape[0], device=out.device), class_ids.long() - 1]
 
 
+def roi_reference_depth(cell_depth: torch.Tensor) -> torch.Tensor:
+    """Median predicted depth (R,) of the central cells of each ROI grid (R, P, P) (the middle
+    third, at least one cell), where the object, not the background, is most likely."""
+    size = cell_depth.shape[-1]
+    lo = size // 3
+    hi = max(lo + 1, size - size // 3)
+    return cell_depth[:, lo:hi, lo:hi].flatten(1).median(dim=1).values
+
+
 class PoseHeads(nn.Module):
-    def __init__(self, in_features: int, width: int, num_classes: int) -> None:
+    def __init__(self, in_features: int, width: int, num_classes: int, rotation: str = "egocentric",
+                 tz: str = "absolute") -> None:
         super().__init__()
         self.num_classes = num_classes
+        self.rotation, self.tz_mode = rotation, tz
         self.trans_hidden = nn.Linear(in_features, width)
         self.trans_xy = nn.Linear(width, 2 * num_classes)
         self.trans_z = nn.Linear(width, num_classes)
@@ -42,20 +64,35 @@ class PoseHeads(nn.Module):
         nn.init.zeros_(self.trans_xy.weight)
         nn.init.zeros_(self.trans_xy.bias)
         nn.init.normal_(self.trans_z.weight, std=1e-3)
-        nn.init.constant_(self.trans_z.bias, 0.5413)  # softplus -> 1 m
+        # absolute: softplus -> 1 m; roi_depth: exp(0) -> the ROI's own depth estimate
+        nn.init.constant_(self.trans_z.bias, SOFTPLUS_ONE_METRE if tz == "absolute" else 0.0)
         nn.init.normal_(self.rot_out.weight, std=1e-3)
         with torch.no_grad():
             self.rot_out.bias.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(num_classes))
 
     def forward(
-        self, fused: torch.Tensor, class_ids: torch.Tensor, boxes: torch.Tensor, K: torch.Tensor
+        self,
+        fused: torch.Tensor,
+        class_ids: torch.Tensor,
+        boxes: torch.Tensor,
+        K: torch.Tensor,
+        reference_depth: torch.Tensor | None = None,
     ) -> PoseOutput:
+        """``reference_depth`` (R,) is required with ``tz: roi_depth`` (see ``roi_reference_depth``)."""
         flat = fused.flatten(1)
         hidden_t = torch.relu(self.trans_hidden(flat))
         hidden_r = torch.relu(self.rot_hidden(flat))
         offset = _select(self.trans_xy(hidden_t), class_ids, 2)
-        tz = F.softplus(_select(self.trans_z(hidden_t), class_ids, 1))[:, 0]
+        raw_z = _select(self.trans_z(hidden_t), class_ids, 1)[:, 0]
+        if self.tz_mode == "absolute":
+            tz = F.softplus(raw_z)
+        else:
+            if reference_depth is None:
+                raise ValueError("tz: roi_depth needs the ROI's reference depth")
+            tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
         quaternion = _select(self.rot_out(hidden_r), class_ids, 4)
         size = boxes[:, 2:] - boxes[:, :2]
         center = 0.5 * (boxes[:, :2] + boxes[:, 2:]) + offset * size
+        if self.rotation == "allocentric":
+            quaternion = quat_multiply(ray_rotation(center.detach(), K), quaternion)
         return PoseOutput(quaternion, translation_from_center(center, tz, K), center, tz)

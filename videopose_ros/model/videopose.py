@@ -19,7 +19,7 @@ from torch import nn
 from videopose_ros.model.config import ModelConfig
 from videopose_ros.model.decoders import DECODER_STRIDE, DepthDecoder, FeatureFusion, LabelDecoder, upsample_to
 from videopose_ros.model.encoder import VGG16Encoder
-from videopose_ros.model.heads import PoseHeads, PoseOutput
+from videopose_ros.model.heads import PoseHeads, PoseOutput, roi_reference_depth
 from videopose_ros.model.roi_align import roi_align
 from videopose_ros.model.temporal import TEMPORAL_BLOCKS
 from videopose_ros.model.warp import warp_memory
@@ -97,7 +97,8 @@ class VideoPose(nn.Module):
         self.label_decoder = LabelDecoder(config.embed_channels, config.decoder_channels, config.num_classes)
         roi_channels = c5 + config.decoder_channels
         self.temporal = TEMPORAL_BLOCKS[config.temporal](roi_channels, config.memory_channels, config.fused_channels)
-        self.heads = PoseHeads(config.fused_channels * config.roi_size**2, config.head_width, config.num_classes)
+        self.heads = PoseHeads(config.fused_channels * config.roi_size**2, config.head_width, config.num_classes,
+                               rotation=config.rotation, tz=config.tz)
         self.set_encoder_frozen(config.freeze_encoder)
         #: Optional ``name -> context manager`` called around each stage (``videopose bench`` sets it).
         self.stage_timer: Callable[[str], AbstractContextManager[object]] | None = None
@@ -170,7 +171,7 @@ class VideoPose(nn.Module):
         with self._stage("temporal"):
             fused, new_memory = self.temporal(features, memory)
         with self._stage("heads"):
-            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi)
+            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, roi_reference_depth(cell_depth))
         return pose, TemporalState(new_memory, rois.boxes, pose_roi)
 
     # --- entry points ----------------------------------------------------------------------
@@ -188,6 +189,10 @@ class VideoPose(nn.Module):
         maps = self.encode(images)
         pose, new_state = self.temporal_step(maps, rois, K, camera_pose, state)
         return StepOutput(pose, maps, new_state)
+
+    def forward(self, *clip: torch.Tensor) -> ClipOutput:
+        """``forward_clip``, so that wrappers such as DistributedDataParallel drive training."""
+        return self.forward_clip(*clip)
 
     def forward_clip(
         self,
