@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(or key=value where the name is unique), e.g. schedule.max_steps=100 temporal=none.")
     train.add_argument("--config", help="training YAML (e.g. config/train_cpu.yaml)")
     train.add_argument("--data", help="dataset root (overrides data.root)")
-    train.add_argument("--out", default="out/train", 
+    train.add_argument("--out", default="out/train",
                        help="folder for last.pt, log.jsonl, config.yaml (default out/train)")
     train.add_argument("--resume", help="training checkpoint to continue from exactly")
     train.add_argument("--device", default=None, help="cpu or cuda (default: cuda when available)")
