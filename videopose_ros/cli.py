@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from collections.abc import Callable, Sequence
 
 from videopose_ros.data.ycb_video import DatasetError
@@ -52,8 +53,61 @@ def _train(args: argparse.Namespace) -> None:
                                  overrides)
     else:
         raise ValueError("give --config CONFIG.yaml (or --resume CKPT to continue with its own config)")
-    last = train(config, args.out, resume=args.resume, device=args.device, progress=not args.quiet)
-    print(f"wrote {last}")
+    from videopose_ros.trainer import LAST
+
+    train(config, args.out, resume=args.resume, device=args.device, progress=not args.quiet)
+    print(f"wrote {Path(args.out) / LAST}")
+
+
+def _eval(args: argparse.Namespace) -> None:
+    import json
+
+    import torch
+
+    from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
+    from videopose_ros.model.checkpoint import load_checkpoint
+    from videopose_ros.weights import default_checkpoint
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    checkpoint = args.checkpoint or default_checkpoint()
+    model, classes, _ = load_checkpoint(checkpoint, map_location=args.device)
+    model.to(args.device)
+    result = evaluate_dataset(model, classes, args.data, split=args.split, boxes=args.boxes, device=args.device,
+                              progress=not args.quiet)
+    report = result.to_dict()
+    report["checkpoint"] = str(checkpoint)
+    print(result.table.to_markdown())
+    extra = f"label mIoU {report['label_mIoU']:.1f} %"
+    if "proposal_recall@0.5" in report:
+        extra += f", proposal recall at IoU 0.5 {report['proposal_recall@0.5']:.1f} %"
+    print(f"{extra}; {result.frames_run} frames at {report['frames_per_s']:.1f} frames/s")
+    if args.positions:
+        by_position = evaluate_positions(model, classes, args.data, args.positions, split=args.split,
+                                         boxes=args.boxes, device=args.device, max_keyframes=args.max_keyframes,
+                                         progress=not args.quiet)
+        report["positions"] = {str(p): row for p, row in by_position.items()}
+        print("key-frame position in a 20-frame clip (ALL):")
+        print(positions_markdown(by_position))
+    for path, text in ((args.json, json.dumps(report, indent=2)), (args.markdown, result.table.to_markdown())):
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(text)
+    if args.plots:
+        from videopose_ros.plots import plot_accuracy_curves
+
+        for path in plot_accuracy_curves({Path(checkpoint).stem: result.table}, args.plots):
+            print(f"wrote {path}")
+
+
+def _plot_log(args: argparse.Namespace) -> None:
+    from videopose_ros.plots import plot_training_log
+
+    for log in args.logs:
+        if not Path(log).is_file():
+            raise ValueError(f"{log}: no such log file")
+    plot_training_log(args.logs, args.out, labels=args.labels, window=args.window)
+    print(f"wrote {args.out}")
 
 
 def _positive(text: str) -> int:
@@ -98,6 +152,35 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
     train.set_defaults(run=_train)
+
+    evaluate = sub.add_parser(
+        "eval", help="run a split as video and print the per-object ADD / ADD-S AUC table",
+        description="Stream every sequence of the split through the model (memory carried and warped with "
+        "the camera poses) and score the split's frames as the YCB-Video toolbox does.")
+    evaluate.add_argument("--data", required=True, help="dataset root (YCB-Video layout)")
+    evaluate.add_argument("--checkpoint", help="model checkpoint (default: the shipped temporal model)")
+    evaluate.add_argument("--split", default="keyframe", help="image set to score: keyframe, val or a NAME "
+                          "of image_sets/NAME.txt (default keyframe)")
+    evaluate.add_argument("--boxes", choices=["gt", "predicted"], default="gt",
+                          help="ROIs from box.txt (gt) or from the label head (predicted); default gt")
+    evaluate.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
+    evaluate.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
+    evaluate.add_argument("--json", help="write the table (and extras) as JSON")
+    evaluate.add_argument("--markdown", help="write the table as Markdown")
+    evaluate.add_argument("--plots", help="folder for the accuracy-threshold curves")
+    evaluate.add_argument("--positions", nargs="*", type=_positive,
+                          help="also run the key-frame-position ablation (e.g. 2 5 10 15 19) on 20-frame clips")
+    evaluate.add_argument("--max-keyframes", type=_positive, default=None,
+                          help="key frames used by --positions (evenly spread; default all)")
+    evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.set_defaults(run=_eval)
+
+    plot_log = sub.add_parser("plot-log", help="plot the loss terms and validation AUCs of training logs")
+    plot_log.add_argument("logs", nargs="+", help="log.jsonl files of one or more runs")
+    plot_log.add_argument("--out", default="curves.png", help="output PNG (default curves.png)")
+    plot_log.add_argument("--labels", nargs="*", help="a name per log (default: the run folder names)")
+    plot_log.add_argument("--window", type=_positive, default=25, help="moving-average steps (default 25)")
+    plot_log.set_defaults(run=_plot_log)
 
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
     bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],

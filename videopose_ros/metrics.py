@@ -103,6 +103,10 @@ class ResultsTable:
         """Record an object that was not estimated: an infinite error for both metrics."""
         self.add_result(class_name, math.inf, math.inf)
 
+    def errors(self) -> dict[str, tuple[list[float], list[float]]]:
+        """Per class, the recorded (ADD errors, ADD-S errors) in metres, misses as inf."""
+        return {name: (list(e.add), list(e.adds)) for name, e in self._errors.items()}
+
     def _row(self, add_errors: list[float], adds_errors: list[float], chosen: list[float]) -> dict[str, float]:
         return {
             "ADD": auc(add_errors),

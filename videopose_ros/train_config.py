@@ -1,6 +1,5 @@
 """The training configuration: one YAML file with model, data, clip, loss and schedule sections,
-each field overridable from the command line as ``section.field=value`` (or ``field=value`` when
-the name is unique)."""
+each field overridable from the command line as ``section.field=value`` or ``field=value``."""
 
 from __future__ import annotations
 
@@ -80,6 +79,7 @@ class TrainConfig:
             extra = set(section) - known
             if extra:
                 raise ValueError(f"unknown keys in {name}: {sorted(extra)}")
+            section = _coerce(name, kind, section)
             parts[name] = ModelConfig.from_dict(section) if kind is ModelConfig else kind(**section)
         return cls(**parts)
 
@@ -98,23 +98,49 @@ class TrainConfig:
             raise ValueError(f"{path}: {exc}") from exc
 
 
+def _coerce(section: str, kind: type, values: dict[str, Any]) -> dict[str, Any]:
+    """Values converted to their fields' types: YAML reads ``1e-3`` as a string (YAML 1.1 floats
+    need a dot), and an int where a float is due is fine; anything else wrong is an error."""
+    types = {f.name: str(f.type) for f in fields(kind)}
+    out = {}
+    for name, value in values.items():
+        wanted = types.get(name, "")
+        optional = "None" in wanted
+        if value is None and optional:
+            out[name] = None
+            continue
+        try:
+            if wanted.startswith("float") and not isinstance(value, bool):
+                value = float(value)
+            elif wanted.startswith("int") and not isinstance(value, bool):
+                if float(value) != int(float(value)):
+                    raise ValueError
+                value = int(float(value))
+            elif wanted.startswith("bool") and not isinstance(value, bool):
+                raise ValueError
+        except (TypeError, ValueError):
+            raise ValueError(f"{section}.{name} must be {wanted}, got {value!r}") from None
+        out[name] = value
+    return out
+
+
 SECTIONS: dict[str, type] = {
     "model": ModelConfig, "data": DataConfig, "clip": ClipConfig, "loss": LossWeights, "schedule": ScheduleConfig,
 }
 
 
 def _locate(key: str) -> tuple[str, str]:
-    """``section.field`` or a bare field name that exactly one section has."""
+    """``section.field``, or a bare field name: the first section that has it, in the order model,
+    data, clip, loss, schedule (so ``input_height`` is the model's, which the clips follow)."""
     if "." in key:
         section, name = key.split(".", 1)
         if section not in SECTIONS or name not in {f.name for f in fields(SECTIONS[section])}:
             raise ValueError(f"unknown setting {key!r}")
         return section, name
-    owners = [s for s, kind in SECTIONS.items() if key in {f.name for f in fields(kind)}]
-    if len(owners) != 1:
-        raise ValueError(f"setting {key!r} is {'unknown' if not owners else 'ambiguous: ' + ', '.join(owners)}"
-                         f"{'' if not owners else ' (write section.' + key + ')'}")
-    return owners[0], key
+    for section, kind in SECTIONS.items():
+        if key in {f.name for f in fields(kind)}:
+            return section, key
+    raise ValueError(f"unknown setting {key!r}")
 
 
 def apply_overrides(config: TrainConfig, overrides: list[str] | tuple[str, ...]) -> TrainConfig:
@@ -125,7 +151,8 @@ def apply_overrides(config: TrainConfig, overrides: list[str] | tuple[str, ...])
             raise ValueError(f"override {item!r} is not key=value")
         key, text = item.split("=", 1)
         section, name = _locate(key.strip())
-        sections[section] = replace(sections[section], **{name: yaml.safe_load(text)})
+        value = _coerce(section, SECTIONS[section], {name: yaml.safe_load(text)})
+        sections[section] = replace(sections[section], **value)
     tied = {"input_height": sections["model"].input_height, "input_width": sections["model"].input_width}
     if any(o.split("=", 1)[0].strip().split(".")[-1] in tied for o in overrides):
         sections["clip"] = replace(sections["clip"], **tied)  # the clips follow the model's input size

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 import torch
 import torch.distributed as dist
+import yaml
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
@@ -177,8 +178,9 @@ def _validate(model: VideoPose, config: TrainConfig, classes: list[str]) -> dict
 
 
 def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = None, device: str | None = None,
-          progress: bool = True) -> Path:
-    """Train ``config`` into ``out_dir`` (``last.pt`` and ``log.jsonl``); returns the last checkpoint."""
+          progress: bool = True) -> VideoPose:
+    """Train ``config`` into ``out_dir`` (``last.pt``, ``log.jsonl``, ``config.yaml``); returns the
+    trained model (on every rank)."""
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     ddp = init_distributed(device)
     if device == "cuda":
@@ -230,7 +232,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     log = JsonLog(None)
     if ddp.main:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "config.yaml").write_text(json.dumps(config.to_dict(), indent=2))
+        (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
         log = JsonLog(out / LOG)
         if state is not None:
             log.truncate_after(run.step)
@@ -300,4 +302,4 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
         bar.close()
     if ddp.world > 1:
         dist.barrier()
-    return out / LAST
+    return model
