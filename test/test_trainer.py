@@ -90,7 +90,7 @@ def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root:
     saved = torch.load(part / LAST, weights_only=True)["training"]
     assert (saved["epoch"], saved["epoch_step"], saved["step"]) == (1, 2, 6)
     assert not list(part.glob(".*.tmp"))  # written atomically
-    model, classes, extra = load_checkpoint(part / LAST)  # a training checkpoint is also a model checkpoint
+    _, classes, extra = load_checkpoint(part / LAST)  # a training checkpoint is also a model checkpoint
     assert extra["step"] == 6 and len(classes) == 21
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.model.checkpoint import CheckpointError

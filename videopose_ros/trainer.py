@@ -32,7 +32,13 @@ from tqdm import tqdm
 
 from videopose_ros.data.clips import YCBVideoClips
 from videopose_ros.model import VideoPose
-from videopose_ros.model.checkpoint import FORMAT, CheckpointError, save_checkpoint
+from videopose_ros.model.checkpoint import (
+    CheckpointError,
+    atomic_save,
+    checkpoint_payload,
+    read_payload,
+    save_checkpoint,
+)
 from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
 from videopose_ros.train_config import TrainConfig
 
@@ -105,12 +111,6 @@ def init_distributed(device: str) -> Distributed:
     return Distributed(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
 
 
-def _atomic_save(payload: dict[str, Any], path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(payload, tmp)
-    os.replace(tmp, path)
-
-
 @dataclass
 class Progress:
     epoch: int = 0  # the epoch in progress
@@ -125,27 +125,19 @@ class _StopSignalError(Exception):
 def training_checkpoint(model: VideoPose, classes: list[str], config: TrainConfig, optimizer: torch.optim.Optimizer,
                         scheduler: torch.optim.lr_scheduler.LRScheduler, progress: Progress) -> dict[str, Any]:
     """A checkpoint that ``load_checkpoint`` reads as a model and ``--resume`` continues from."""
-    return {
-        "format": FORMAT, "config": model.config.to_dict(), "classes": classes, "state_dict": model.state_dict(),
-        "extra": {"epoch": progress.epoch, "step": progress.step},
-        "training": {
-            "config": config.to_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-            "epoch": progress.epoch, "epoch_step": progress.epoch_step, "step": progress.step,
-            "torch_rng": torch.get_rng_state(),
-        },
+    payload = checkpoint_payload(model, classes, epoch=progress.epoch, step=progress.step)
+    payload["training"] = {
+        "config": config.to_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
+        "epoch": progress.epoch, "epoch_step": progress.epoch_step, "step": progress.step,
+        "torch_rng": torch.get_rng_state(),
     }
+    return payload
 
 
 def load_training_state(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError as exc:
-        raise CheckpointError(f"{path}: no such file") from exc
-    except Exception as exc:  # damaged or foreign file
-        raise CheckpointError(f"{path}: not a readable checkpoint ({exc.__class__.__name__}: {exc})") from exc
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT or "training" not in payload:
-        raise CheckpointError(f"{path}: not a training checkpoint of videopose (no optimiser state to resume)")
+    payload = read_payload(path)
+    if "training" not in payload:
+        raise CheckpointError(f"{path}: a model checkpoint without training state (nothing to resume)")
     return payload
 
 
@@ -239,7 +231,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
 
     def save() -> None:
         if ddp.main:
-            _atomic_save(training_checkpoint(model, classes, config, optimizer, scheduler, run), out / LAST)
+            atomic_save(training_checkpoint(model, classes, config, optimizer, scheduler, run), out / LAST)
 
     def on_signal(signum: int, _frame: object) -> None:
         raise _StopSignalError(signal.Signals(signum).name)

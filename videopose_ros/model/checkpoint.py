@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,17 +15,56 @@ from videopose_ros.model.videopose import VideoPose
 FORMAT = "videopose-checkpoint-1"
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (torch's unpickling errors run to many lines)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else ""
+
+
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used here; the message names the file and the reason."""
 
 
-def save_checkpoint(path: str | Path, model: VideoPose, classes: Sequence[str], **extra: float | int | str) -> None:
-    """Write ``model`` with its config and class names (plus plain-value metadata such as the epoch)."""
+def checkpoint_payload(model: VideoPose, classes: Sequence[str], half: bool = False,
+                       **extra: float | int | str) -> dict:
+    """The dict a checkpoint file holds; ``half`` stores floating-point weights as float16 (they
+    load back into float32 parameters)."""
     if len(classes) != model.config.num_classes:
         raise ValueError(f"{len(classes)} class names for a model of {model.config.num_classes} classes")
-    payload = {"format": FORMAT, "config": model.config.to_dict(), "classes": list(classes),
-               "state_dict": model.state_dict(), "extra": dict(extra)}
-    torch.save(payload, Path(path))
+    state = model.state_dict()
+    if half:
+        state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
+    return {"format": FORMAT, "config": model.config.to_dict(), "classes": list(classes), "state_dict": state,
+            "extra": dict(extra)}
+
+
+def atomic_save(payload: dict, path: str | Path) -> None:
+    """``torch.save`` to a temporary name beside ``path``, then rename: never a half-written file."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def save_checkpoint(path: str | Path, model: VideoPose, classes: Sequence[str], half: bool = False,
+                    **extra: float | int | str) -> None:
+    """Write ``model`` with its config and class names (plus plain-value metadata such as the epoch)."""
+    atomic_save(checkpoint_payload(model, classes, half, **extra), path)
+
+
+def read_payload(path: str | Path, map_location: str = "cpu") -> dict:
+    """The raw dict of a videopose checkpoint file (model or training), read as data only."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such file")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # torch raises pickle, zip and runtime errors for damaged files
+        reason = f"{exc.__class__.__name__}: {first_line(exc)}"
+        raise CheckpointError(f"{path}: not a readable checkpoint ({reason})") from exc
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a videopose checkpoint (format {FORMAT!r} expected)")
+    return payload
 
 
 def load_checkpoint(
@@ -33,14 +73,7 @@ def load_checkpoint(
     """The model (in eval mode), its class names and the metadata. With ``expected_classes``, a
     checkpoint trained for other classes (or another order) is refused."""
     path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{path}: no such file")
-    try:
-        payload = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # torch raises pickle, zip and runtime errors for damaged files
-        raise CheckpointError(f"{path}: not a readable checkpoint ({exc.__class__.__name__}: {exc})") from exc
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise CheckpointError(f"{path}: not a videopose checkpoint (format {FORMAT!r} expected)")
+    payload = read_payload(path, map_location)
     classes = list(payload["classes"])
     if expected_classes is not None and classes != list(expected_classes):
         missing = sorted(set(expected_classes) - set(classes))

@@ -1,0 +1,153 @@
+"""``videopose eval``: scoring against known errors, the predicted-box path on a perfect
+segmentation, the whole split run as video, the position ablation and the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points, read_image_set
+from videopose_ros.evaluate import (
+    EvalResult,
+    FrameEstimates,
+    LabelIoU,
+    VideoRunner,
+    evaluate_dataset,
+    evaluate_positions,
+    prepare_frame,
+    score_frame,
+)
+from videopose_ros.metrics import ResultsTable
+from videopose_ros.model import ModelConfig, VideoPose
+from videopose_ros.model.checkpoint import save_checkpoint
+
+TINY_FULL_SIZE = ModelConfig(input_height=240, input_width=320, width=0.125, embed_channels=8, decoder_channels=8,
+                             memory_channels=8, fused_channels=16, head_width=32)
+
+
+@pytest.fixture(scope="module")
+def tiny_model() -> VideoPose:
+    torch.manual_seed(0)
+    return VideoPose(TINY_FULL_SIZE).eval()
+
+
+def _estimates_from_truth(prepared, shift: float = 0.0) -> FrameEstimates:
+    frame = prepared.frame
+    translations = frame.poses[:, :3, 3] + np.array([shift, 0.0, 0.0])
+    return FrameEstimates(frame.class_ids, prepared.gt_boxes, np.ones(len(frame.class_ids)), frame.poses[:, :3, :3],
+                          translations, prepared.label)
+
+
+def test_scores_follow_the_errors_they_are_given(synthetic_root: Path) -> None:
+    classes = load_classes(synthetic_root)
+    points = {c: load_model_points(synthetic_root, c) for c in classes}
+    exact = EvalResult(ResultsTable(classes), LabelIoU())
+    shifted = EvalResult(ResultsTable(classes), LabelIoU())
+    frame_ids = read_image_set(synthetic_root, "train")[:3]
+    for frame_id in frame_ids:
+        prepared = prepare_frame(load_frame(synthetic_root, frame_id, classes), 320, 240)
+        score_frame(exact, prepared, _estimates_from_truth(prepared), classes, points, "gt")
+        score_frame(shifted, prepared, _estimates_from_truth(prepared, shift=0.01), classes, points, "gt")
+    assert exact.table.summary()["ALL"]["ADD"] == pytest.approx(100.0)
+    assert exact.label_iou.mean() == pytest.approx(100.0)
+    row = shifted.table.summary()["ALL"]
+    # n ADD errors of exactly 1 cm: VOCap steps to 1/n at 1 cm (the toolbox's first sorted point),
+    # then to 1 up to 10 cm, so 100 * 10 * (0.01 / n + 0.09) = 90 + 10 / n
+    n = row["count"]
+    assert row["ADD"] == pytest.approx(90.0 + 10.0 / n, abs=1e-6)
+    assert row["<2cm"] == 100.0 and row["ADD-S"] > row["ADD"] - 1e-9
+
+
+def test_predicted_boxes_from_a_perfect_segmentation_find_the_true_boxes(synthetic_root: Path,
+                                                                        tiny_model: VideoPose) -> None:
+    classes = load_classes(synthetic_root)
+    model = VideoPose(TINY_FULL_SIZE).eval()
+    model.load_state_dict(tiny_model.state_dict())
+    real_encode = model.encode
+    truth: dict[str, np.ndarray] = {}
+
+    def encode_with_true_labels(images: torch.Tensor):
+        maps = real_encode(images)
+        one_hot = torch.nn.functional.one_hot(torch.from_numpy(truth["label"]).long(), 22).permute(2, 0, 1)
+        maps.label_logits = 10.0 * one_hot[None].float()
+        return maps
+
+    model.encode = encode_with_true_labels
+    runner = VideoRunner(model, boxes="predicted", min_area=1)
+    checked = 0
+    for frame_id in list_frames(synthetic_root, "0000"):
+        prepared = prepare_frame(load_frame(synthetic_root, frame_id, classes), 320, 240)
+        truth["label"] = prepared.label
+        estimates = runner.step(prepared)
+        assert sorted(estimates.class_ids) == sorted(np.unique(prepared.label[prepared.label > 0]))
+        for g, class_id in enumerate(prepared.frame.class_ids):
+            count, _ = cv2.connectedComponents((prepared.label == class_id).astype(np.uint8), connectivity=8)
+            if count == 2:  # one visible piece: its proposal is the box of box.txt, in pixel edges
+                e = int(np.flatnonzero(estimates.class_ids == class_id)[0])
+                np.testing.assert_allclose(estimates.boxes[e], prepared.gt_boxes[g])
+                checked += 1
+        assert np.isfinite(estimates.translations).all()
+    assert checked >= 10
+
+
+def test_a_split_runs_as_video_and_every_true_object_is_counted(synthetic_root: Path, tiny_model: VideoPose) -> None:
+    classes = load_classes(synthetic_root)
+    result = evaluate_dataset(tiny_model, classes, synthetic_root, split="val", boxes="predicted", progress=False)
+    scored = read_image_set(synthetic_root, "val")
+    sequences = sorted({f.split("/")[0] for f in scored})
+    assert result.frames_run == sum(len(list_frames(synthetic_root, s)) for s in sequences)
+    expected: dict[str, int] = {}
+    for frame_id in scored:
+        for class_id in load_frame(synthetic_root, frame_id, classes).class_ids:
+            expected[classes[class_id - 1]] = expected.get(classes[class_id - 1], 0) + 1
+    report = result.to_dict()
+    assert {c: r["count"] for c, r in report["classes"].items() if r["count"]} == expected
+    assert report["ALL"]["count"] == sum(expected.values())
+    assert 0.0 <= report["proposal_recall@0.5"] <= 100.0 and set(report) >= {"classes", "ALL", "label_mIoU"}
+
+
+def test_position_ablation_scores_each_key_frame_once_per_position(synthetic_root: Path,
+                                                                  tiny_model: VideoPose) -> None:
+    classes = load_classes(synthetic_root)
+    by_position = evaluate_positions(tiny_model, classes, synthetic_root, [1, 3, 6], split="train", clip_length=6,
+                                     progress=False)
+    keys = [f for f in read_image_set(synthetic_root, "train") if int(f.split("/")[1]) >= 6]
+    objects = sum(len(load_frame(synthetic_root, f, classes).class_ids) for f in keys)
+    assert {p: row["ALL"]["count"] for p, row in by_position.items()} == {1: objects, 3: objects, 6: objects}
+    with pytest.raises(ValueError, match="positions must lie"):
+        evaluate_positions(tiny_model, classes, synthetic_root, [7], clip_length=6)
+
+
+def test_single_frame_model_runs_the_same_path(synthetic_root: Path) -> None:
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY_FULL_SIZE, temporal="none")).eval()
+    result = evaluate_dataset(model, load_classes(synthetic_root), synthetic_root, split="val", progress=False)
+    assert result.table.summary()["ALL"]["count"] > 0
+
+
+def test_eval_command_writes_the_table_and_refuses_a_bad_checkpoint(synthetic_root: Path, tiny_model: VideoPose,
+                                                                    tmp_path: Path) -> None:
+    checkpoint = tmp_path / "tiny.pt"
+    save_checkpoint(checkpoint, tiny_model, load_classes(synthetic_root))
+    out = tmp_path / "report" / "eval.json"
+    command = [sys.executable, "-m", "videopose_ros.cli", "eval", "--data", str(synthetic_root), "--checkpoint",
+               str(checkpoint), "--split", "val", "--json", str(out), "--plots", str(tmp_path / "plots"), "--quiet"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "| ALL |" in done.stdout and "label mIoU" in done.stdout
+    report = json.loads(out.read_text())
+    assert set(report["ALL"]) == {"ADD", "ADD-S", "ADD(-S)", "<2cm", "count"}
+    for name in ("accuracy_ALL.png", "accuracy_per_class.png"):
+        assert cv2.imread(str(tmp_path / "plots" / name)) is not None
+    (tmp_path / "broken.pt").write_bytes(b"not a checkpoint")
+    bad = subprocess.run([*command[:7], str(tmp_path / "broken.pt"), "--quiet"], capture_output=True, text=True,
+                         timeout=120)
+    assert bad.returncode == 2 and "broken.pt" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

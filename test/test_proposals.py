@@ -1,0 +1,80 @@
+"""Box proposals from the label head, box IoU and ground-truth matching, against label maps
+whose components are known."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from videopose_ros.proposals import box_iou, label_proposals, match_to_ground_truth
+
+NUM_CLASSES = 21
+
+
+def _logits(label: np.ndarray, confidence: np.ndarray | float = 3.0) -> torch.Tensor:
+    """Logits whose argmax is ``label``: ``confidence`` for the labelled class, 0 for the rest."""
+    logits = np.zeros((NUM_CLASSES + 1, *label.shape), dtype=np.float32)
+    np.put_along_axis(logits, label[None].astype(np.int64), np.broadcast_to(confidence, label.shape)[None], axis=0)
+    return torch.from_numpy(logits)
+
+
+def _softmax_top(confidence: float) -> float:
+    return math.exp(confidence) / (math.exp(confidence) + NUM_CLASSES)
+
+
+def test_components_give_pixel_edge_boxes_and_mean_probability_scores() -> None:
+    label = np.zeros((60, 80), dtype=np.uint8)
+    label[10:20, 5:25] = 3  # 20 x 10 pixels: x 5..24, y 10..19
+    label[40:50, 60:70] = 3  # a second component of the same class
+    label[30:36, 30:42] = 7
+    label[55:57, 2:4] = 9  # 4 pixels: below the minimum area
+    confidence = np.full(label.shape, 3.0, dtype=np.float32)
+    confidence[30:33, 30:42] = 1.0  # half of class 7's component is less sure
+    found = label_proposals(_logits(label, confidence), min_area=10)
+    assert sorted((p.class_id, p.area) for p in found) == [(3, 100), (3, 200), (7, 72)]
+    by_area = {p.area: p for p in found}
+    np.testing.assert_allclose(by_area[200].box, [4.5, 9.5, 24.5, 19.5])
+    np.testing.assert_allclose(by_area[100].box, [59.5, 39.5, 69.5, 49.5])
+    assert by_area[200].score == pytest.approx(_softmax_top(3.0), rel=1e-5)
+    assert by_area[72].score == pytest.approx(0.5 * (_softmax_top(3.0) + _softmax_top(1.0)), rel=1e-5)
+    assert [p.score for p in found] == sorted((p.score for p in found), reverse=True)
+
+
+def test_diagonal_pixels_are_one_component_and_max_per_class_keeps_the_best() -> None:
+    label = np.zeros((20, 20), dtype=np.uint8)
+    for i in range(6):
+        label[2 + i, 2 + i] = 4  # an 8-connected diagonal line
+    label[15:19, 15:19] = 4
+    confidence = np.full(label.shape, 2.0, dtype=np.float32)
+    confidence[15:19, 15:19] = 4.0
+    found = label_proposals(_logits(label, confidence), min_area=1)
+    assert sorted(p.area for p in found) == [6, 16]
+    best = label_proposals(_logits(label, confidence), min_area=1, max_per_class=1)
+    assert len(best) == 1 and best[0].area == 16
+
+
+def test_background_only_gives_no_proposal_and_bad_shapes_are_refused() -> None:
+    assert label_proposals(_logits(np.zeros((8, 8), dtype=np.uint8))) == []
+    with pytest.raises(ValueError, match="C \\+ 1, H, W"):
+        label_proposals(torch.zeros(22, 8))
+
+
+def test_box_iou_matches_hand_computed_areas() -> None:
+    a = np.array([[0.0, 0.0, 10.0, 10.0]])
+    b = np.array([[5.0, 5.0, 15.0, 15.0], [20.0, 20.0, 30.0, 30.0], [0.0, 0.0, 10.0, 10.0]])
+    np.testing.assert_allclose(box_iou(a, b), [[25.0 / 175.0, 0.0, 1.0]])
+
+
+def test_matching_is_by_class_and_best_iou_each_estimate_used_once() -> None:
+    gt_ids = np.array([3, 3, 5])
+    gt_boxes = np.array([[0, 0, 10, 10], [20, 0, 30, 10], [0, 20, 10, 30]], dtype=float)
+    est_ids = np.array([3, 5, 3])
+    est_boxes = np.array([[21, 0, 31, 10], [40, 40, 50, 50], [1, 0, 11, 10]], dtype=float)
+    # class 5's estimate does not overlap its object: a miss; the two class-3 estimates pair up
+    assert match_to_ground_truth(gt_ids, gt_boxes, est_ids, est_boxes) == [2, 0, None]
+    # a class-5 box exactly on a class-3 object is not a match for it
+    assert match_to_ground_truth(np.array([3]), gt_boxes[:1], np.array([5]), gt_boxes[:1]) == [None]
+    assert match_to_ground_truth(gt_ids, gt_boxes, np.zeros(0), np.zeros((0, 4))) == [None, None, None]
