@@ -5,6 +5,7 @@ model:
   input_height: 240
   input_width: 320
   width: 0.25
+  encoder_norm: batch
   embed_channels: 32
   decoder_channels: 32
   roi_size: 7

@@ -5,6 +5,7 @@ model:
   input_height: 480
   input_width: 640
   width: 1.0
+  encoder_norm: none
   embed_channels: 64
   decoder_channels: 64
   roi_size: 7

@@ -51,3 +51,34 @@ def test_damaged_or_foreign_files_are_named(tmp_path: Path) -> None:
         load_checkpoint(tmp_path / "other.pt")
     with pytest.raises(CheckpointError, match="no such file"):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_recurrent_model_warm_started_from_single_frame_twin_computes_the_same(tmp_path) -> None:
+    import dataclasses
+
+    from videopose_ros.model.checkpoint import warm_start
+
+    config = ModelConfig(input_height=64, input_width=96, width=0.125, embed_channels=8, decoder_channels=8,
+                         memory_channels=8, fused_channels=16, head_width=32, temporal="none")
+    torch.manual_seed(0)
+    single = VideoPose(config).eval()
+    torch.nn.init.normal_(single.heads.rot_out.weight, std=0.5)
+    path = tmp_path / "single.pt"
+    save_checkpoint(path, single, YCB_CLASSES)
+    torch.manual_seed(1)
+    recurrent = VideoPose(dataclasses.replace(config, temporal="rnn")).eval()
+    kept = warm_start(recurrent, path, YCB_CLASSES)
+    assert kept == ["temporal.conv2.weight[:8]", "temporal.conv2.bias[:8]"]
+    images = torch.rand(1, 3, 64, 96)
+    K = torch.tensor([[[90.0, 0, 47.5], [0, 90.0, 31.5], [0, 0, 1]]])
+    rois = Rois(torch.tensor([[10.0, 10.0, 40.0, 50.0]]), torch.zeros(1, dtype=torch.long), torch.tensor([4]))
+    with torch.no_grad():
+        first = recurrent.step(images, K, torch.eye(4)[None], rois)
+        second = recurrent.step(images, K, torch.eye(4)[None], rois, first.state)  # with (non-zero) memory
+        reference = single.step(images, K, torch.eye(4)[None], rois)
+    for out in (first, second):
+        torch.testing.assert_close(out.pose.quaternion, reference.pose.quaternion)
+        torch.testing.assert_close(out.pose.translation, reference.pose.translation)
+    assert first.state.memory.abs().sum() > 0
+    with pytest.raises(CheckpointError, match="other classes"):
+        warm_start(recurrent, path, YCB_CLASSES[::-1])

@@ -43,6 +43,7 @@ class ScheduleConfig:
     log_every: int = 1  # steps between JSON-lines records
     seed: int = 0
     threads: int | None = None  # torch threads of the training process (None: cores / processes)
+    init_from: str | None = None  # checkpoint to warm-start from (e.g. the single-frame twin)
 
 
 @dataclass(frozen=True)

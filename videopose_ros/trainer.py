@@ -38,6 +38,7 @@ from videopose_ros.model.checkpoint import (
     checkpoint_payload,
     read_payload,
     save_checkpoint,
+    warm_start,
 )
 from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
 from videopose_ros.train_config import TrainConfig
@@ -195,6 +196,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     optimizer = make_optimizer(model, sched.lr, sched.weight_decay)
     scheduler = make_scheduler(optimizer, sched.lr_decay, sched.lr_decay_every, sched.lr_floor)
     run = Progress()
+    if state is None and sched.init_from:
+        warm_start(model, sched.init_from, classes)
     if state is not None:
         if list(state["classes"]) != classes:
             raise CheckpointError(f"{resume}: trained for other classes than {config.data.root}")

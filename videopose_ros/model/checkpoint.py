@@ -87,3 +87,33 @@ def load_checkpoint(
     except (TypeError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"{path}: config and weights do not fit ({exc})") from exc
     return model.eval(), classes, dict(payload.get("extra", {}))
+
+
+def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str]) -> list[str]:
+    """Initialise ``model`` from another checkpoint of the same classes: every tensor of equal
+    name and shape is copied. A recurrent block started from a single-frame one takes its
+    feature weights, with the memory's input weights at zero and the memory's output rows left
+    as initialised, so that the temporal model begins by computing exactly what the single-frame
+    model computed (a two-stage schedule). Returns the names left as initialised."""
+    payload = read_payload(path)
+    if list(payload["classes"]) != list(classes):
+        raise CheckpointError(f"{path}: trained for other classes than the ones being trained")
+    source = payload["state_dict"]
+    target = model.state_dict()
+    memory = model.config.memory_channels
+    kept: list[str] = []
+    with torch.no_grad():
+        for name, value in target.items():
+            given = source.get(name)
+            if given is not None and given.shape == value.shape:
+                value.copy_(given)
+            elif name == "temporal.conv1.weight" and given is not None and given.shape[1] < value.shape[1]:
+                value.zero_()
+                value[:, : given.shape[1]].copy_(given)  # features in; memory in stays zero
+            elif name in ("temporal.conv2.weight", "temporal.conv2.bias") and given is not None and \
+                    given.shape[0] + memory == value.shape[0]:
+                value[memory:].copy_(given)  # the fused rows; the memory rows keep their init
+                kept.append(f"{name}[:{memory}]")
+            else:
+                kept.append(name)
+    return kept

@@ -21,6 +21,7 @@ class ModelConfig:
     input_height: int = 480
     input_width: int = 640
     width: float = 1.0  # VGG-16 channel multiplier (1.0 = conv1 64 ... conv5 512 channels)
+    encoder_norm: str = "none"  # the paper's plain VGG-16; "batch": BatchNorm after each conv
     embed_channels: int = 64  # fused conv4_3 + conv5_3 features at stride 8, fed to the decoders
     decoder_channels: int = 64  # hidden width of the depth and label decoders
     roi_size: int = 7
@@ -36,6 +37,8 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.temporal not in ("none", "rnn", "convgru"):
             raise ValueError(f"temporal must be none, rnn or convgru, got {self.temporal!r}")
+        if self.encoder_norm not in ("none", "batch"):
+            raise ValueError(f"encoder_norm must be none or batch, got {self.encoder_norm!r}")
         if self.rotation not in ("egocentric", "allocentric"):
             raise ValueError(f"rotation must be egocentric or allocentric, got {self.rotation!r}")
         if self.tz not in ("absolute", "roi_depth"):
@@ -71,8 +74,9 @@ class ModelConfig:
 #: The paper's network (VGG-16 at 640x480).
 PAPER = ModelConfig()
 #: A CPU-sized variant: quarter-width VGG at 320x240, narrower temporal block and heads, and the
-#: allocentric rotation and ROI-depth Tz that train in far fewer steps (README, "Training").
+#: BatchNorm encoder, allocentric rotation and ROI-depth Tz that train in far fewer steps (README, "Training").
 CPU = ModelConfig(
     input_height=240, input_width=320, width=0.25, embed_channels=32, decoder_channels=32,
-    memory_channels=64, fused_channels=128, head_width=256, rotation="allocentric", tz="roi_depth",
+    memory_channels=64, fused_channels=128, head_width=256, encoder_norm="batch",
+    rotation="allocentric", tz="roi_depth",
 )

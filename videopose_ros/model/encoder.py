@@ -16,18 +16,27 @@ _STD = (0.229, 0.224, 0.225)
 
 
 class VGG16Encoder(nn.Module):
-    """Returns (conv4_3, conv5_3) for RGB images in [0, 1], (B, 3, H, W)."""
+    """Returns (conv4_3, conv5_3) for RGB images in [0, 1], (B, 3, H, W).
 
-    def __init__(self, channels: tuple[int, int, int, int, int]) -> None:
+    ``norm="batch"`` puts a BatchNorm after every convolution (as torchvision's vgg16_bn): a plain
+    VGG-16 trained from scratch, with no ImageNet weights to start from, learns far slower.
+    """
+
+    def __init__(self, channels: tuple[int, int, int, int, int], norm: str = "none") -> None:
         super().__init__()
+        if norm not in ("none", "batch"):
+            raise ValueError(f"encoder norm must be none or batch, got {norm!r}")
         self.channels = channels
         layers: dict[str, nn.Module] = {}
+        norms: dict[str, nn.Module] = {}
         in_ch = 3
         for stage, (depth, out_ch) in enumerate(zip(_STAGE_DEPTHS, channels, strict=True), start=1):
             for i in range(1, depth + 1):
                 layers[f"conv{stage}_{i}"] = nn.Conv2d(in_ch, out_ch, 3, padding=1)
+                norms[f"conv{stage}_{i}"] = nn.BatchNorm2d(out_ch) if norm == "batch" else nn.Identity()
                 in_ch = out_ch
         self.convs = nn.ModuleDict(layers)
+        self.norms = nn.ModuleDict(norms)
         self.register_buffer("mean", torch.tensor(_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(_STD).view(1, 3, 1, 1), persistent=False)
         for conv in self.convs.values():
@@ -41,14 +50,18 @@ class VGG16Encoder(nn.Module):
             if stage > 1:
                 x = nn.functional.max_pool2d(x, 2)
             for i in range(1, depth + 1):
-                x = torch.relu(self.convs[f"conv{stage}_{i}"](x))
+                name = f"conv{stage}_{i}"
+                x = torch.relu(self.norms[name](self.convs[name](x)))
             if stage >= 4:
                 taps.append(x)
         return taps[0], taps[1]
 
     def load_vgg_state_dict(self, state: Mapping[str, torch.Tensor]) -> None:
         """Load VGG-16 convolution weights given either with this module's names
-        (``convs.conv1_1.weight``) or torchvision's / PoseCNN's ``features.N.weight`` numbering."""
+        (``convs.conv1_1.weight``) or torchvision's / PoseCNN's ``features.N.weight`` numbering
+        (plain VGG-16 only: an encoder with BatchNorm has no such weights)."""
+        if any(isinstance(n, nn.BatchNorm2d) for n in self.norms.values()):
+            raise ValueError("VGG-16 weights load into the plain encoder only (encoder_norm: none)")
         if any(key.startswith("features.") for key in state):
             indices = sorted({int(key.split(".")[1]) for key in state if key.startswith("features.")})
             names = list(self.convs.keys())

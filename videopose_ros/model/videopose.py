@@ -91,7 +91,7 @@ class VideoPose(nn.Module):
         super().__init__()
         self.config = config
         c1, c2, c3, c4, c5 = config.vgg_channels()
-        self.encoder = VGG16Encoder((c1, c2, c3, c4, c5))
+        self.encoder = VGG16Encoder((c1, c2, c3, c4, c5), norm=config.encoder_norm)
         self.fusion = FeatureFusion(c4, c5, config.embed_channels)
         self.depth_decoder = DepthDecoder(config.embed_channels, config.decoder_channels)
         self.label_decoder = LabelDecoder(config.embed_channels, config.decoder_channels, config.num_classes)
@@ -107,9 +107,18 @@ class VideoPose(nn.Module):
         return nullcontext() if self.stage_timer is None else self.stage_timer(name)
 
     def set_encoder_frozen(self, frozen: bool) -> None:
-        """Freeze the VGG-16 weights (the paper freezes PoseCNN's) or let them train."""
+        """Freeze the VGG-16 weights (the paper freezes PoseCNN's) or let them train; a frozen
+        encoder also keeps its BatchNorm statistics (it stays in eval mode)."""
+        self.encoder_frozen = frozen
         for parameter in self.encoder.parameters():
             parameter.requires_grad_(not frozen)
+        self.train(self.training)
+
+    def train(self, mode: bool = True) -> VideoPose:
+        super().train(mode)
+        if getattr(self, "encoder_frozen", False):
+            self.encoder.eval()
+        return self
 
     # --- shared per-frame pieces -------------------------------------------------------------
 
