@@ -15,6 +15,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
     ],
+    package_data={f"{PACKAGE}.weights": ["*.pt"]},  # the shipped trained checkpoints
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="videopose_ros developers",

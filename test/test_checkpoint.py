@@ -82,3 +82,22 @@ def test_recurrent_model_warm_started_from_single_frame_twin_computes_the_same(t
     assert first.state.memory.abs().sum() > 0
     with pytest.raises(CheckpointError, match="other classes"):
         warm_start(recurrent, path, YCB_CLASSES[::-1])
+
+
+def test_strip_writes_a_model_only_float16_checkpoint(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    torch.manual_seed(0)
+    model = VideoPose(TINY).eval()
+    save_checkpoint(tmp_path / "m.pt", model, YCB_CLASSES, step=7)
+    done = subprocess.run([sys.executable, "-m", "videopose_ros.cli", "strip", str(tmp_path / "m.pt"),
+                           str(tmp_path / "half.pt"), "--half"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    payload = torch.load(tmp_path / "half.pt", weights_only=True)
+    assert "training" not in payload and payload["state_dict"]["heads.rot_out.weight"].dtype == torch.float16
+    assert (tmp_path / "half.pt").stat().st_size < 0.6 * (tmp_path / "m.pt").stat().st_size
+    loaded, _, extra = load_checkpoint(tmp_path / "half.pt")
+    assert extra == {"step": 7} and loaded.heads.rot_out.weight.dtype == torch.float32
+    for name, value in model.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[name], value, atol=2e-3, rtol=1e-3)

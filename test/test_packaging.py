@@ -30,7 +30,7 @@ def test_colcon_build_installs_executables_under_lib_package(tmp_path: Path) -> 
     assert colcon, "colcon is installed by requirements.txt"
     source = tmp_path / "src" / "videopose_ros"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "install", "log",
-                                                               "__pycache__", "*.egg-info", ".pytest_cache"))
+                                                               "__pycache__", "*.egg-info", ".pytest_cache", "out"))
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
     subprocess.run(
         [colcon, "--log-base", str(tmp_path / "log"), "build", "--base-paths", str(tmp_path / "src"),

@@ -110,6 +110,14 @@ def _plot_log(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}")
 
 
+def _strip(args: argparse.Namespace) -> None:
+    from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
+
+    model, classes, extra = load_checkpoint(args.checkpoint)
+    save_checkpoint(args.out, model, classes, half=args.half, **extra)
+    print(f"wrote {args.out} ({Path(args.out).stat().st_size / 1e6:.1f} MB{', float16' if args.half else ''})")
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -181,6 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     plot_log.add_argument("--labels", nargs="*", help="a name per log (default: the run folder names)")
     plot_log.add_argument("--window", type=_positive, default=25, help="moving-average steps (default 25)")
     plot_log.set_defaults(run=_plot_log)
+
+    strip = sub.add_parser("strip", help="write a model-only checkpoint (no optimiser state), e.g. to ship it")
+    strip.add_argument("checkpoint", help="model or training checkpoint")
+    strip.add_argument("out", help="output checkpoint")
+    strip.add_argument("--half", action="store_true", help="store the weights as float16 (half the size)")
+    strip.set_defaults(run=_strip)
 
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
     bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],

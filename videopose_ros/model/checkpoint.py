@@ -68,10 +68,15 @@ def read_payload(path: str | Path, map_location: str = "cpu") -> dict:
 
 
 def load_checkpoint(
-    path: str | Path, expected_classes: Sequence[str] | None = None, map_location: str = "cpu"
+    path: str | Path | None = None, expected_classes: Sequence[str] | None = None, map_location: str = "cpu"
 ) -> tuple[VideoPose, list[str], dict]:
-    """The model (in eval mode), its class names and the metadata. With ``expected_classes``, a
-    checkpoint trained for other classes (or another order) is refused."""
+    """The model (in eval mode), its class names and the metadata; ``path`` None loads the shipped
+    temporal model. With ``expected_classes``, a checkpoint trained for other classes (or another
+    order) is refused."""
+    if path is None:
+        from videopose_ros.weights import default_checkpoint
+
+        path = default_checkpoint()
     path = Path(path)
     payload = read_payload(path, map_location)
     classes = list(payload["classes"])
