@@ -15,16 +15,17 @@ import pytest
 import torch
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points, read_image_set
+from videopose_ros.engine import ObjectPose, PoseEstimator
 from videopose_ros.evaluate import (
     EvalResult,
-    FrameEstimates,
     LabelIoU,
-    VideoRunner,
+    engine_frame,
     evaluate_dataset,
     evaluate_positions,
-    prepare_frame,
+    gt_boxes,
     score_frame,
 )
+from videopose_ros.geometry import matrix_to_quat
 from videopose_ros.metrics import ResultsTable
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
@@ -39,11 +40,11 @@ def tiny_model() -> VideoPose:
     return VideoPose(TINY_FULL_SIZE).eval()
 
 
-def _estimates_from_truth(prepared, shift: float = 0.0) -> FrameEstimates:
-    frame = prepared.frame
-    translations = frame.poses[:, :3, 3] + np.array([shift, 0.0, 0.0])
-    return FrameEstimates(frame.class_ids, prepared.gt_boxes, np.ones(len(frame.class_ids)), frame.poses[:, :3, :3],
-                          translations, prepared.label)
+def _estimates_from_truth(frame, shift: float = 0.0) -> list[ObjectPose]:
+    boxes = gt_boxes(frame)
+    return [ObjectPose(int(c), "", i, frame.poses[i][:3, :3], matrix_to_quat(frame.poses[i][:3, :3]),
+                       frame.poses[i][:3, 3] + np.array([shift, 0.0, 0.0]), boxes[i], 1.0)
+            for i, c in enumerate(frame.class_ids)]
 
 
 def test_scores_follow_the_errors_they_are_given(synthetic_root: Path) -> None:
@@ -51,11 +52,10 @@ def test_scores_follow_the_errors_they_are_given(synthetic_root: Path) -> None:
     points = {c: load_model_points(synthetic_root, c) for c in classes}
     exact = EvalResult(ResultsTable(classes), LabelIoU())
     shifted = EvalResult(ResultsTable(classes), LabelIoU())
-    frame_ids = read_image_set(synthetic_root, "train")[:3]
-    for frame_id in frame_ids:
-        prepared = prepare_frame(load_frame(synthetic_root, frame_id, classes), 320, 240)
-        score_frame(exact, prepared, _estimates_from_truth(prepared), classes, points, "gt")
-        score_frame(shifted, prepared, _estimates_from_truth(prepared, shift=0.01), classes, points, "gt")
+    for frame_id in read_image_set(synthetic_root, "train")[:3]:
+        frame = load_frame(synthetic_root, frame_id, classes)
+        score_frame(exact, frame, _estimates_from_truth(frame)[::-1], frame.label, frame.label, classes, points)
+        score_frame(shifted, frame, _estimates_from_truth(frame, shift=0.01), None, frame.label, classes, points)
     assert exact.table.summary()["ALL"]["ADD"] == pytest.approx(100.0)
     assert exact.label_iou.mean() == pytest.approx(100.0)
     row = shifted.table.summary()["ALL"]
@@ -81,20 +81,22 @@ def test_predicted_boxes_from_a_perfect_segmentation_find_the_true_boxes(synthet
         return maps
 
     model.encode = encode_with_true_labels
-    runner = VideoRunner(model, boxes="predicted", min_area=1)
+    engine = PoseEstimator(model, classes)
+    engine.config = dataclasses.replace(engine.config, min_area=1)
     checked = 0
     for frame_id in list_frames(synthetic_root, "0000"):
-        prepared = prepare_frame(load_frame(synthetic_root, frame_id, classes), 320, 240)
-        truth["label"] = prepared.label
-        estimates = runner.step(prepared)
-        assert sorted(estimates.class_ids) == sorted(np.unique(prepared.label[prepared.label > 0]))
-        for g, class_id in enumerate(prepared.frame.class_ids):
-            count, _ = cv2.connectedComponents((prepared.label == class_id).astype(np.uint8), connectivity=8)
+        frame = load_frame(synthetic_root, frame_id, classes)
+        truth["label"] = frame.label
+        estimates = engine.step(engine_frame(frame, classes, "predicted"))
+        est_ids = np.array([e.class_id for e in estimates])
+        assert sorted(est_ids) == sorted(np.unique(frame.label[frame.label > 0]))
+        for g, class_id in enumerate(frame.class_ids):
+            count, _ = cv2.connectedComponents((frame.label == class_id).astype(np.uint8), connectivity=8)
             if count == 2:  # one visible piece: its proposal is the box of box.txt, in pixel edges
-                e = int(np.flatnonzero(estimates.class_ids == class_id)[0])
-                np.testing.assert_allclose(estimates.boxes[e], prepared.gt_boxes[g])
+                e = int(np.flatnonzero(est_ids == class_id)[0])
+                np.testing.assert_allclose(estimates[e].box, gt_boxes(frame)[g])
                 checked += 1
-        assert np.isfinite(estimates.translations).all()
+        assert all(np.isfinite(e.translation).all() for e in estimates)
     assert checked >= 10
 
 

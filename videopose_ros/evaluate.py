@@ -17,15 +17,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame, load_model_points, read_image_set
-from videopose_ros.geometry import quat_to_matrix, scale_intrinsics, scale_pixels
+from videopose_ros.engine import EngineConfig, EngineFrame, ExternalBox, ObjectPose, PoseEstimator
 from videopose_ros.metrics import ResultsTable, add, adds
-from videopose_ros.model import Rois, VideoPose
-from videopose_ros.proposals import DEFAULT_MIN_AREA, box_iou, label_proposals, match_to_ground_truth
-from videopose_ros.tracks import TrackMemory
+from videopose_ros.model import VideoPose
+from videopose_ros.proposals import DEFAULT_MIN_AREA, box_iou, match_to_ground_truth
 
 BOX_MODES = ("gt", "predicted")
 
@@ -82,82 +80,30 @@ class EvalResult:
         return flat
 
 
-@dataclass
-class PreparedFrame:
-    """A dataset frame at the model's input size, as tensors, with its ground truth."""
-
-    frame: Frame
-    image: torch.Tensor  # (1, 3, H, W) in [0, 1]
-    K: torch.Tensor  # (1, 3, 3) of the model input
-    camera_pose: torch.Tensor  # (1, 4, 4)
-    gt_boxes: np.ndarray  # (N, 4) pixel edges on the model input
-    label: np.ndarray  # (H, W) true labels at the model input
+RATE_HZ = 30.0  # YCB-Video's recording rate: frame number -> stamp
 
 
-def prepare_frame(frame: Frame, width: int, height: int, device: torch.device | str = "cpu") -> PreparedFrame:
+def label_at(frame: Frame, width: int, height: int) -> np.ndarray:
+    """The true label map at the model input size (nearest neighbour)."""
     h, w = frame.label.shape
-    sx, sy = width / w, height / h
-    rgb, label, K = frame.rgb, frame.label, frame.K
-    if (w, h) != (width, height):
-        rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA if width < w else cv2.INTER_LINEAR)
-        label = cv2.resize(label, (width, height), interpolation=cv2.INTER_NEAREST)
-        K = scale_intrinsics(K, sx, sy)
-    image = torch.from_numpy(rgb).to(device).permute(2, 0, 1)[None].float().div_(255.0)
-    edges = frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])
-    return PreparedFrame(
-        frame, image, torch.as_tensor(K, dtype=torch.float32, device=device)[None],
-        torch.as_tensor(frame.camera_pose, dtype=torch.float32, device=device)[None],
-        scale_pixels(edges, sx, sy).reshape(-1, 4), label,
-    )
+    if (w, h) == (width, height):
+        return frame.label
+    return cv2.resize(frame.label, (width, height), interpolation=cv2.INTER_NEAREST)
 
 
-@dataclass
-class FrameEstimates:
-    class_ids: np.ndarray  # (R,)
-    boxes: np.ndarray  # (R, 4)
-    scores: np.ndarray  # (R,)
-    rotations: np.ndarray  # (R, 3, 3)
-    translations: np.ndarray  # (R, 3)
-    labels: np.ndarray  # (H, W) predicted segmentation
+def gt_boxes(frame: Frame) -> np.ndarray:
+    """``box.txt`` boxes (inclusive pixel indices) as pixel edges, (N, 4)."""
+    return (frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])).reshape(-1, 4)
 
 
-class VideoRunner:
-    """Streams frames of one video through the model, keeping memory per track."""
-
-    def __init__(self, model: VideoPose, boxes: str = "gt", min_area: int = DEFAULT_MIN_AREA) -> None:
-        if boxes not in BOX_MODES:
-            raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
-        self.model, self.boxes, self.min_area = model, boxes, min_area
-        self.memory = TrackMemory()
-        cfg = model.config
-        self.memory_shape = (cfg.memory_channels, cfg.roi_size, cfg.roi_size) if model.temporal.has_memory else None
-
-    @torch.inference_mode()
-    def step(self, prepared: PreparedFrame) -> FrameEstimates:
-        maps = self.model.encode(prepared.image)
-        labels = maps.label_logits[0].argmax(0).cpu().numpy()
-        if self.boxes == "gt":
-            class_ids = prepared.frame.class_ids.astype(np.int64)
-            boxes = prepared.gt_boxes
-            scores = np.ones(len(class_ids))
-        else:
-            found = label_proposals(maps.label_logits[0], self.min_area, max_per_class=1)
-            class_ids = np.array([p.class_id for p in found], dtype=np.int64)
-            boxes = np.array([p.box for p in found]).reshape(-1, 4)
-            scores = np.array([p.score for p in found])
-        if len(class_ids) == 0:
-            self.memory.age()
-            return FrameEstimates(class_ids, boxes, scores, np.zeros((0, 3, 3)), np.zeros((0, 3)), labels)
-        device = prepared.image.device
-        box_t = torch.as_tensor(boxes, dtype=torch.float32, device=device)
-        rois = Rois(box_t, torch.zeros(len(class_ids), dtype=torch.long, device=device),
-                    torch.as_tensor(class_ids, device=device))
-        track_ids = self.memory.associate(class_ids, boxes, scores)
-        state = self.memory.state(track_ids, box_t, prepared.camera_pose[0], self.memory_shape)
-        pose, new_state = self.model.temporal_step(maps, rois, prepared.K, prepared.camera_pose, state)
-        self.memory.update(track_ids, class_ids, new_state)
-        rotations = quat_to_matrix(pose.quaternion.double()).cpu().numpy()
-        return FrameEstimates(class_ids, boxes, scores, rotations, pose.translation.double().cpu().numpy(), labels)
+def engine_frame(frame: Frame, classes: Sequence[str], boxes: str) -> EngineFrame:
+    """A dataset frame as the engine takes it: stamp from the frame number, the camera pose of
+    ``meta.mat`` and, for ``boxes="gt"``, the boxes of ``box.txt``."""
+    external = None
+    if boxes == "gt":
+        external = [ExternalBox(classes[int(c) - 1], b) for c, b in zip(frame.class_ids, gt_boxes(frame), strict=True)]
+    number = int(frame.frame_id.split("/")[1])
+    return EngineFrame(frame.rgb, frame.K, number / RATE_HZ, frame.camera_pose, external)
 
 
 def _split_plan(root: Path, split: str) -> dict[str, set[str]]:
@@ -168,18 +114,20 @@ def _split_plan(root: Path, split: str) -> dict[str, set[str]]:
     return dict(sorted(plan.items()))
 
 
-def score_frame(result: EvalResult, prepared: PreparedFrame, estimates: FrameEstimates, classes: Sequence[str],
-                points: dict[str, np.ndarray], boxes_mode: str) -> None:
-    """Add one frame's errors (and misses) to ``result``."""
-    frame = prepared.frame
-    result.label_iou.add(estimates.labels, prepared.label)
-    if boxes_mode == "gt":
-        matches: list[int | None] = list(range(len(frame.class_ids)))
-    else:
-        matches = match_to_ground_truth(frame.class_ids, prepared.gt_boxes, estimates.class_ids, estimates.boxes)
-        if len(estimates.class_ids):
-            iou = box_iou(prepared.gt_boxes, estimates.boxes)
-            same = frame.class_ids[:, None] == estimates.class_ids[None, :]
+def score_frame(result: EvalResult, frame: Frame, estimates: Sequence[ObjectPose], labels: np.ndarray | None,
+                true_labels: np.ndarray, classes: Sequence[str], points: dict[str, np.ndarray]) -> None:
+    """Add one frame's errors (and misses) to ``result``: each ground-truth object takes the
+    estimate of its class with the best box IoU; one without is a miss."""
+    if labels is not None:
+        result.label_iou.add(labels, true_labels)
+    truth_boxes = gt_boxes(frame)
+    est_ids = np.array([e.class_id for e in estimates], dtype=np.int64)
+    est_boxes = np.array([e.box for e in estimates]).reshape(-1, 4)
+    matches = match_to_ground_truth(frame.class_ids, truth_boxes, est_ids, est_boxes)
+    if result.boxes == "predicted":
+        if len(est_ids):
+            iou = box_iou(truth_boxes, est_boxes)
+            same = frame.class_ids[:, None] == est_ids[None, :]
             result.proposals_found += int(((iou >= 0.5) & same).any(axis=1).sum())
         result.proposals_wanted += len(frame.class_ids)
     for g, class_id in enumerate(frame.class_ids):
@@ -189,7 +137,7 @@ def score_frame(result: EvalResult, prepared: PreparedFrame, estimates: FrameEst
             result.table.add_miss(name)
             continue
         R_gt, t_gt = frame.poses[g][:3, :3], frame.poses[g][:3, 3]
-        R, t = estimates.rotations[e], estimates.translations[e]
+        R, t = estimates[e].rotation, estimates[e].translation
         result.table.add_result(name, add(R, t, R_gt, t_gt, points[name]), adds(R, t, R_gt, t_gt, points[name]))
 
 
@@ -198,6 +146,8 @@ def evaluate_dataset(
     device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
 ) -> EvalResult:
     """Run every sequence of ``split`` as video and score the split's frames."""
+    if boxes not in BOX_MODES:
+        raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
     root = Path(root)
     dataset_classes = load_classes(root)
     if list(dataset_classes) != list(classes):
@@ -209,18 +159,19 @@ def evaluate_dataset(
     model.eval()
     cfg = model.config
     result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes)
+    engine = PoseEstimator(model, list(classes), EngineConfig(min_area=min_area), device)
     total = sum(len(f) for f in sequences.values())
     start = time.perf_counter()
     with tqdm(total=total, disable=not progress, unit="frame", desc=f"eval {split}") as bar:
         for sequence, frame_ids in sequences.items():
-            runner = VideoRunner(model, boxes, min_area)
+            engine.reset("new sequence")
             for frame_id in frame_ids:
-                prepared = prepare_frame(load_frame(root, frame_id, dataset_classes), cfg.input_width,
-                                         cfg.input_height, device)
-                estimates = runner.step(prepared)
+                frame = load_frame(root, frame_id, dataset_classes)
+                estimates = engine.step(engine_frame(frame, classes, boxes))
                 result.frames_run += 1
                 if frame_id in plan[sequence]:
-                    score_frame(result, prepared, estimates, classes, points, boxes)
+                    score_frame(result, frame, estimates, engine.last_labels,
+                                label_at(frame, cfg.input_width, cfg.input_height), classes, points)
                 bar.update(1)
     result.seconds = time.perf_counter() - start
     model.train(was_training)
@@ -249,21 +200,20 @@ def evaluate_positions(
         keys = [keys[i] for i in np.linspace(0, len(keys) - 1, max_keyframes).round().astype(int)]
     if not keys:
         raise ValueError(f"{root}: no key frame of {split!r} has {clip_length - 1} frames before it")
-    cfg = model.config
     model.eval()
     results = {p: EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes) for p in positions}
+    engine = PoseEstimator(model, list(classes), EngineConfig(), device)
     with tqdm(total=len(keys) * sum(positions), disable=not progress, unit="frame", desc="positions") as bar:
         for ids, key in keys:
-            frames = {}
+            frames: dict[int, Frame] = {}
             for p in positions:
-                runner = VideoRunner(model, boxes)
+                engine.reset("new clip")
                 for i in range(key - p + 1, key + 1):
                     if i not in frames:
-                        frames[i] = prepare_frame(load_frame(root, ids[i], dataset_classes), cfg.input_width,
-                                                  cfg.input_height, device)
-                    estimates = runner.step(frames[i])
+                        frames[i] = load_frame(root, ids[i], dataset_classes)
+                    estimates = engine.step(engine_frame(frames[i], classes, boxes))
                     bar.update(1)
-                score_frame(results[p], frames[key], estimates, classes, points, boxes)
+                score_frame(results[p], frames[key], estimates, None, frames[key].label, classes, points)
     return {p: r.to_dict() for p, r in results.items()}
 
 

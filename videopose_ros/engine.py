@@ -1,0 +1,206 @@
+"""Streaming inference: one frame in, the poses of its objects out, memory kept per object.
+
+``PoseEstimator`` is the one inference path of the project: ``videopose eval``, bag replay and
+the ROS node all feed it frames. A frame is an RGB image at any size with its intrinsics, the
+camera pose (world->camera, or None when no odometry is known), a stamp and, optionally, boxes
+from an external detector. The engine resizes the image to the model's input (rescaling K and the
+boxes), takes the ROIs from those boxes or from the label head's proposals, continues each
+object's track and memory, and returns object poses in the camera frame with boxes in the
+input image's pixels.
+
+Memory resets when the stamp goes backwards, when the time since the last frame exceeds
+``max_gap_s``, on ``reset()``, and per track after ``max_absent`` frames without it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
+from videopose_ros.model import Rois, VideoPose
+from videopose_ros.model.checkpoint import load_checkpoint
+from videopose_ros.proposals import DEFAULT_MIN_AREA, label_proposals
+from videopose_ros.tracks import TrackMemory
+
+LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ExternalBox:
+    """A 2D detection from another detector: class name, box x1 y1 x2 y2 in the input image's
+    pixels (edges: a box over pixels 10..20 is [9.5, 20.5]) and a score."""
+
+    class_name: str
+    box: np.ndarray
+    score: float = 1.0
+
+
+@dataclass
+class EngineFrame:
+    rgb: np.ndarray  # H x W x 3 uint8, RGB
+    K: np.ndarray  # 3 x 3 of this image
+    stamp: float  # seconds
+    camera_pose: np.ndarray | None = None  # 4 x 4 world -> camera; None: no odometry
+    boxes: list[ExternalBox] | None = None  # None: ROIs from the label head
+
+
+@dataclass(frozen=True)
+class ObjectPose:
+    class_id: int  # 1-based, the line of classes.txt
+    class_name: str
+    track_id: int  # stable while the object's memory lives
+    rotation: np.ndarray  # 3 x 3, object -> camera
+    quaternion: np.ndarray  # (w, x, y, z)
+    translation: np.ndarray  # (3,) metres, camera frame
+    box: np.ndarray  # (4,) x1 y1 x2 y2 in the input image's pixels (edges)
+    score: float
+
+    @property
+    def matrix(self) -> np.ndarray:
+        out = np.eye(4)
+        out[:3, :3], out[:3, 3] = self.rotation, self.translation
+        return out
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    min_score: float = 0.0  # proposals / external boxes below this are dropped
+    max_gap_s: float = 1.0  # a longer gap between frames resets the memory
+    max_absent: int = 5  # frames a track may be missing before its memory is dropped
+    min_iou: float = 0.1  # box overlap that continues a track
+    min_area: int = DEFAULT_MIN_AREA  # proposal components smaller than this (model-input pixels) are ignored
+    max_per_class: int | None = 1  # proposals per class (YCB-Video shows each class once)
+
+
+@dataclass
+class EngineStats:
+    frames: int = 0
+    resets: dict[str, int] = field(default_factory=Counter)
+    unknown_classes: dict[str, int] = field(default_factory=Counter)
+    without_odometry: int = 0
+
+
+class PoseEstimator:
+    def __init__(self, model: VideoPose, classes: list[str], config: EngineConfig = EngineConfig(),
+                 device: str = "cpu") -> None:
+        self.model = model.to(device).eval()
+        self.classes = list(classes)
+        self.config = config
+        self.device = torch.device(device)
+        self.memory = TrackMemory(config.min_iou, config.max_absent)
+        cfg = model.config
+        self.memory_shape = (cfg.memory_channels, cfg.roi_size, cfg.roi_size) if model.temporal.has_memory else None
+        self._ids = {name: i + 1 for i, name in enumerate(self.classes)}
+        self._last_stamp: float | None = None
+        self._warned_no_odometry = False
+        self.stats = EngineStats()
+        self.last_labels: np.ndarray | None = None  # predicted segmentation of the last frame, model input size
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
+                        config: EngineConfig = EngineConfig()) -> PoseEstimator:
+        """The engine around a checkpoint (None: the shipped temporal model)."""
+        model, classes, _ = load_checkpoint(path, map_location=device)
+        return cls(model, classes, config, device)
+
+    @property
+    def uses_memory(self) -> bool:
+        return self.memory_shape is not None
+
+    def reset(self, reason: str = "requested") -> None:
+        """Forget every object's memory (tracks restart)."""
+        self.memory.reset()
+        self._last_stamp = None
+        self.stats.resets[reason] += 1
+
+    def _check_time(self, stamp: float) -> None:
+        last = self._last_stamp
+        if last is not None and stamp < last:
+            LOG.info("stamp went back from %.3f to %.3f s: memory reset", last, stamp)
+            self.reset("stamp backwards")
+        elif last is not None and stamp - last > self.config.max_gap_s:
+            LOG.info("%.3f s since the last frame (limit %.3f): memory reset", stamp - last, self.config.max_gap_s)
+            self.reset("time gap")
+        self._last_stamp = stamp
+
+    def _prepare(self, frame: EngineFrame) -> tuple[torch.Tensor, torch.Tensor, float, float]:
+        rgb = np.asarray(frame.rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"image must be H x W x 3 uint8 RGB, got {rgb.dtype} {rgb.shape}")
+        h, w = rgb.shape[:2]
+        cfg = self.model.config
+        width, height = cfg.input_width, cfg.input_height
+        sx, sy = width / w, height / h
+        if (w, h) != (width, height):
+            rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA if width < w else cv2.INTER_LINEAR)
+        K = scale_intrinsics(np.asarray(frame.K, dtype=np.float64), sx, sy)
+        image = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1)[None].float().div_(255)
+        return image, torch.as_tensor(K, dtype=torch.float32, device=self.device)[None], sx, sy
+
+    def _rois(self, frame: EngineFrame, label_logits: torch.Tensor, sx: float, sy: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(class ids, boxes on the model input, scores) of this frame's ROIs."""
+        cfg = self.config
+        if frame.boxes is None:
+            found = label_proposals(label_logits, cfg.min_area, cfg.max_per_class)
+            rows = [(p.class_id, p.box, p.score) for p in found if p.score >= cfg.min_score]
+        else:
+            rows = []
+            for det in frame.boxes:
+                class_id = self._ids.get(det.class_name)
+                if class_id is None:
+                    self.stats.unknown_classes[det.class_name] += 1
+                    continue
+                box = np.asarray(det.box, dtype=np.float64).reshape(4)
+                if det.score < cfg.min_score or not np.all(np.isfinite(box)) or box[2] <= box[0] or box[3] <= box[1]:
+                    continue
+                rows.append((class_id, scale_pixels(box, sx, sy), float(det.score)))
+        if not rows:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros(0)
+        return (np.array([r[0] for r in rows], dtype=np.int64), np.stack([r[1] for r in rows]),
+                np.array([r[2] for r in rows]))
+
+    @torch.inference_mode()
+    def step(self, frame: EngineFrame) -> list[ObjectPose]:
+        """The poses of this frame's objects, best score first."""
+        image, K, sx, sy = self._prepare(frame)
+        self._check_time(float(frame.stamp))
+        self.stats.frames += 1
+        if frame.camera_pose is None:
+            self.stats.without_odometry += 1
+            if not self._warned_no_odometry:
+                LOG.warning("no camera pose: the memory is carried with identity motion")
+                self._warned_no_odometry = True
+            camera_pose = torch.eye(4, device=self.device)[None]
+        else:
+            camera_pose = torch.as_tensor(np.asarray(frame.camera_pose), dtype=torch.float32,
+                                          device=self.device).reshape(1, 4, 4)
+        maps = self.model.encode(image)
+        self.last_labels = maps.label_logits[0].argmax(0).cpu().numpy()
+        class_ids, boxes, scores = self._rois(frame, maps.label_logits[0], sx, sy)
+        if len(class_ids) == 0:
+            self.memory.age()
+            return []
+        box_t = torch.as_tensor(boxes, dtype=torch.float32, device=self.device)
+        rois = Rois(box_t, torch.zeros(len(class_ids), dtype=torch.long, device=self.device),
+                    torch.as_tensor(class_ids, device=self.device))
+        track_ids = self.memory.associate(class_ids, boxes, scores)
+        state = self.memory.state(track_ids, box_t, camera_pose[0], self.memory_shape)
+        pose, new_state = self.model.temporal_step(maps, rois, K, camera_pose, state)
+        self.memory.update(track_ids, class_ids, new_state)
+        rotations = quat_to_matrix(pose.quaternion.double()).cpu().numpy()
+        translations = pose.translation.double().cpu().numpy()
+        image_boxes = scale_pixels(boxes, 1.0 / sx, 1.0 / sy)
+        out = [
+            ObjectPose(int(c), self.classes[int(c) - 1], int(t), rotations[i], matrix_to_quat(rotations[i]),
+                       translations[i], image_boxes[i], float(scores[i]))
+            for i, (c, t) in enumerate(zip(class_ids, track_ids, strict=True))
+        ]
+        return sorted(out, key=lambda p: -p.score)
