@@ -17,4 +17,6 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$wanted" ]; then
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$repo"
   echo "$wanted" > "$stamp"
 fi
+# vision_msgs and tf2_msgs: from a ROS install when there is one, else built from interfaces/
+bash "$repo/scripts/build_interfaces.sh" "$venv"
 export PATH="$venv/bin:$PATH"

@@ -21,7 +21,7 @@ def test_package_xml_is_a_valid_format_3_ament_python_manifest() -> None:
     assert package.get_build_type() == "ament_python"
     depends = {d.name for d in package.exec_depends}
     assert {"rclpy", "sensor_msgs", "geometry_msgs", "nav_msgs", "std_msgs", "std_srvs", "visualization_msgs",
-            "diagnostic_msgs"} <= depends
+            "diagnostic_msgs", "vision_msgs", "tf2_msgs"} <= depends
 
 
 @pytest.mark.slow

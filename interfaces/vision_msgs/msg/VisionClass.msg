@@ -1,0 +1,3 @@
+# A class id and its name.
+uint16 class_id
+string class_name
