@@ -70,8 +70,8 @@ def detection3d(types: MessageTypes, header: Any, class_name: str, matrix: np.nd
     """One Detection3D: class name and score, the object->camera pose, the object's extents."""
     pose = matrix_to_pose_msg(types, matrix)
     bbox = types.new("vision_msgs/msg/BoundingBox3D", center=pose, size=_vector(types, extent))
-    return types.new("vision_msgs/msg/Detection3D", header=header, results=[_hypothesis(types, class_name, score, pose)],
-                     bbox=bbox, id=object_id)
+    results = [_hypothesis(types, class_name, score, pose)]
+    return types.new("vision_msgs/msg/Detection3D", header=header, results=results, bbox=bbox, id=object_id)
 
 
 def poses_to_detection3d_array(types: MessageTypes, header: Any, poses: Sequence[ObjectPose],
@@ -153,9 +153,9 @@ def poses_to_marker_array(types: MessageTypes, header: Any, poses: Sequence[Obje
     markers = []
     for p in poses:
         pose = matrix_to_pose_msg(types, p.matrix)
+        size = _vector(types, extents.get(p.class_name, (0.05,) * 3))
         markers.append(types.new("visualization_msgs/msg/Marker", header=header, ns=namespace, id=2 * p.track_id,
-                                 type=1, action=0, pose=pose, scale=_vector(types, extents.get(p.class_name, (0.05,) * 3)),
-                                 color=_colour(types, p.class_id)))
+                                 type=1, action=0, pose=pose, scale=size, color=_colour(types, p.class_id)))
         text_pose = matrix_to_pose_msg(types, p.matrix)
         markers.append(types.new("visualization_msgs/msg/Marker", header=header, ns=namespace, id=2 * p.track_id + 1,
                                  type=9, action=0, pose=text_pose, scale=_vector(types, (0.0, 0.0, 0.03)),
