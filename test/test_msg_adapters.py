@@ -68,7 +68,7 @@ def test_rgb_round_trip(types, encoding: str) -> None:
 
 def test_every_colour_encoding_with_row_padding(types) -> None:
     rgb = _rgb()
-    alpha = np.full(rgb.shape[:2] + (1,), 200, dtype=np.uint8)
+    alpha = np.full((*rgb.shape[:2], 1), 200, dtype=np.uint8)
     cases = {"rgba8": np.concatenate([rgb, alpha], -1), "bgra8": np.concatenate([rgb[..., ::-1], alpha], -1),
              "bgr8": rgb[..., ::-1].copy()}
     for encoding, pixels in cases.items():
