@@ -196,9 +196,10 @@ def test_rosbags_bytes_read_by_rclpy_and_back() -> None:
 
     store, bags = bag_typestore(), bag_types()
     h = header(bags, 42, "cam")
-    for build, cls, name in ((lambda t, hh: poses_to_detection3d_array(t, hh, [_object()], {}), Detection3DArray,
-                              "vision_msgs/msg/Detection3DArray"),
-                             (lambda t, hh: poses_to_tf_message(t, hh, [_object()]), TFMessage, "tf2_msgs/msg/TFMessage")):
+    cases = ((lambda t, hh: poses_to_detection3d_array(t, hh, [_object()], {}), Detection3DArray,
+              "vision_msgs/msg/Detection3DArray"),
+             (lambda t, hh: poses_to_tf_message(t, hh, [_object()]), TFMessage, "tf2_msgs/msg/TFMessage"))
+    for build, cls, name in cases:
         raw = store.serialize_cdr(build(bags, h), name)
         via_rclpy = deserialize_message(bytes(raw), cls)
         ours = build(RclpyTypes(), header(RclpyTypes(), 42, "cam"))
