@@ -44,8 +44,10 @@ def _hypothesis(types: MessageTypes, class_name: str, score: float, pose: Any) -
 
 
 def boxes_to_detection2d_array(types: MessageTypes, header: Any, class_names: Sequence[str],
-                               boxes: np.ndarray, scores: Sequence[float] | None = None) -> Any:
-    """A Detection2DArray of edge boxes (N, 4) with their class names (and scores, default 1)."""
+                               boxes: np.ndarray, scores: Sequence[float] | None = None,
+                               ids: Sequence[str] | None = None) -> Any:
+    """A Detection2DArray of edge boxes (N, 4) with their class names (scores default 1, ids
+    default the class names)."""
     detections = []
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     for i, (name, box) in enumerate(zip(class_names, boxes, strict=True)):
@@ -57,7 +59,7 @@ def boxes_to_detection2d_array(types: MessageTypes, header: Any, class_names: Se
         score = 1.0 if scores is None else float(scores[i])
         detections.append(types.new("vision_msgs/msg/Detection2D", header=header,
                                     results=[_hypothesis(types, name, score, types.new("geometry_msgs/msg/Pose"))],
-                                    bbox=bbox, id=name))
+                                    bbox=bbox, id=name if ids is None else ids[i]))
     return types.new("vision_msgs/msg/Detection2DArray", header=header, detections=detections)
 
 

@@ -18,6 +18,7 @@ from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, 
 from videopose_ros.engine import ObjectPose, PoseEstimator
 from videopose_ros.evaluate import (
     EvalResult,
+    GroundTruth,
     LabelIoU,
     engine_frame,
     evaluate_dataset,
@@ -54,8 +55,9 @@ def test_scores_follow_the_errors_they_are_given(synthetic_root: Path) -> None:
     shifted = EvalResult(ResultsTable(classes), LabelIoU())
     for frame_id in read_image_set(synthetic_root, "train")[:3]:
         frame = load_frame(synthetic_root, frame_id, classes)
-        score_frame(exact, frame, _estimates_from_truth(frame)[::-1], frame.label, frame.label, classes, points)
-        score_frame(shifted, frame, _estimates_from_truth(frame, shift=0.01), None, frame.label, classes, points)
+        truth = GroundTruth.of_frame(frame)
+        score_frame(exact, truth, _estimates_from_truth(frame)[::-1], frame.label, frame.label, classes, points)
+        score_frame(shifted, truth, _estimates_from_truth(frame, shift=0.01), None, None, classes, points)
     assert exact.table.summary()["ALL"]["ADD"] == pytest.approx(100.0)
     assert exact.label_iou.mean() == pytest.approx(100.0)
     row = shifted.table.summary()["ALL"]

@@ -7,6 +7,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from bags.reader import BagError
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.model.checkpoint import CheckpointError
 
@@ -118,6 +119,50 @@ def _strip(args: argparse.Namespace) -> None:
     print(f"wrote {args.out} ({Path(args.out).stat().st_size / 1e6:.1f} MB{', float16' if args.half else ''})")
 
 
+def _convert(args: argparse.Namespace) -> None:
+    from bags.convert import convert_dataset
+
+    report = convert_dataset(args.root, args.out, sequences=args.sequences, split=args.split, step=args.step,
+                             rate_hz=args.rate, jobs=args.jobs, compression=args.compression,
+                             show_progress=not args.quiet)
+    for path in report.written:
+        print(f"wrote {path}")
+    rate = report.frames / report.seconds if report.seconds else 0.0
+    print(f"{report.frames} frames in {report.seconds:.1f} s ({rate:.1f} frames/s)")
+    if report.failed:
+        for sequence, error in report.failed.items():
+            print(f"videopose convert: error: sequence {sequence}: {error}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _replay(args: argparse.Namespace) -> None:
+    import json
+
+    import torch
+
+    from bags.replay import regressions, replay, report_markdown
+    from videopose_ros.engine import PoseEstimator
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device)
+    report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
+    print(report_markdown(report))
+    print(f"{report['frames_run']} frames at {report['frames_per_s']:.1f} frames/s; the engine took "
+          f"{100 * report['engine_share']:.0f} % of the time ({report['engine_frames_per_s']:.1f} frames/s alone)")
+    if args.report:
+        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.report).write_text(json.dumps(report, indent=2))
+    if args.baseline:
+        baseline = json.loads(Path(args.baseline).read_text())
+        found = regressions(report, baseline, args.tolerance)
+        if found:
+            for line in found:
+                print(f"regression: {line}", file=sys.stderr)
+            sys.exit(1)
+        print(f"no AUC fell by more than {args.tolerance} against {args.baseline}")
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -196,6 +241,36 @@ def build_parser() -> argparse.ArgumentParser:
     strip.add_argument("--half", action="store_true", help="store the weights as float16 (half the size)")
     strip.set_defaults(run=_strip)
 
+    convert = sub.add_parser("convert", help="YCB-Video (or synthetic) sequences -> one MCAP rosbag2 bag each")
+    convert.add_argument("root", help="dataset root (YCB-Video layout)")
+    convert.add_argument("out", help="output folder (one bag folder per sequence)")
+    convert.add_argument("--sequences", nargs="*", help="sequence folders, e.g. 0048 0049 (default: all)")
+    convert.add_argument("--split", help="convert the sequences of this image set instead")
+    convert.add_argument("--step", type=_positive, default=1, help="keep every K-th frame (default 1)")
+    convert.add_argument("--rate", type=float, default=30.0, help="recording rate for the stamps, Hz (default 30)")
+    convert.add_argument("--jobs", type=_positive, default=1, help="sequences converted in parallel (default 1)")
+    convert.add_argument("--compression", choices=["zstd", "none"], default="zstd",
+                         help="MCAP chunk compression (default zstd)")
+    convert.add_argument("--quiet", action="store_true", help="no progress bar")
+    convert.set_defaults(run=_convert)
+
+    replay = sub.add_parser("replay", help="run bags through the engine offline and print the per-object table",
+                            description="Replay bags (folders or .mcap files) through the engine, score against "
+                            "their ground truth; with --baseline, exit 1 when an AUC fell by more than --tolerance.")
+    replay.add_argument("bags", nargs="+", help="bag folders or .mcap files (several give one combined table)")
+    replay.add_argument("--checkpoint", help="model checkpoint (default: the shipped temporal model)")
+    replay.add_argument("--boxes", choices=["gt", "predicted"], default="gt",
+                        help="ROIs from /ground_truth/boxes (gt) or from the label head (predicted)")
+    replay.add_argument("--models", help="dataset root with models/<class>/points.xyz (default: the one the "
+                        "bag was converted from)")
+    replay.add_argument("--report", help="write the report as JSON")
+    replay.add_argument("--baseline", help="a report to compare with")
+    replay.add_argument("--tolerance", type=float, default=1.0, help="AUC points an entry may fall (default 1)")
+    replay.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
+    replay.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
+    replay.add_argument("--quiet", action="store_true", help="no progress bar")
+    replay.set_defaults(run=_replay)
+
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
     bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],
                        help="model configurations to time (default: paper cpu)")
@@ -215,7 +290,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     run: Callable[[argparse.Namespace], None] = args.run
     try:
         run(args)
-    except (DatasetError, CheckpointError, ValueError, OSError) as exc:
+    except (DatasetError, CheckpointError, BagError, ValueError, OSError) as exc:
         print(f"videopose {args.command}: error: {exc}", file=sys.stderr)
         sys.exit(2)
 

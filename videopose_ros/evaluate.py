@@ -114,13 +114,26 @@ def _split_plan(root: Path, split: str) -> dict[str, set[str]]:
     return dict(sorted(plan.items()))
 
 
-def score_frame(result: EvalResult, frame: Frame, estimates: Sequence[ObjectPose], labels: np.ndarray | None,
-                true_labels: np.ndarray, classes: Sequence[str], points: dict[str, np.ndarray]) -> None:
+@dataclass(frozen=True)
+class GroundTruth:
+    """The annotated objects of one frame, from a dataset frame or from a bag."""
+
+    class_ids: np.ndarray  # (N,) 1-based
+    boxes: np.ndarray  # (N, 4) pixel edges in the image
+    poses: np.ndarray  # (N, 4, 4) object -> camera
+
+    @classmethod
+    def of_frame(cls, frame: Frame) -> GroundTruth:
+        return cls(frame.class_ids, gt_boxes(frame), frame.poses)
+
+
+def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[ObjectPose], labels: np.ndarray | None,
+                true_labels: np.ndarray | None, classes: Sequence[str], points: dict[str, np.ndarray]) -> None:
     """Add one frame's errors (and misses) to ``result``: each ground-truth object takes the
     estimate of its class with the best box IoU; one without is a miss."""
-    if labels is not None:
+    if labels is not None and true_labels is not None:
         result.label_iou.add(labels, true_labels)
-    truth_boxes = gt_boxes(frame)
+    truth_boxes = frame.boxes
     est_ids = np.array([e.class_id for e in estimates], dtype=np.int64)
     est_boxes = np.array([e.box for e in estimates]).reshape(-1, 4)
     matches = match_to_ground_truth(frame.class_ids, truth_boxes, est_ids, est_boxes)
@@ -170,7 +183,7 @@ def evaluate_dataset(
                 estimates = engine.step(engine_frame(frame, classes, boxes))
                 result.frames_run += 1
                 if frame_id in plan[sequence]:
-                    score_frame(result, frame, estimates, engine.last_labels,
+                    score_frame(result, GroundTruth.of_frame(frame), estimates, engine.last_labels,
                                 label_at(frame, cfg.input_width, cfg.input_height), classes, points)
                 bar.update(1)
     result.seconds = time.perf_counter() - start
@@ -213,7 +226,7 @@ def evaluate_positions(
                         frames[i] = load_frame(root, ids[i], dataset_classes)
                     estimates = engine.step(engine_frame(frames[i], classes, boxes))
                     bar.update(1)
-                score_frame(results[p], frames[key], estimates, None, frames[key].label, classes, points)
+                score_frame(results[p], GroundTruth.of_frame(frames[key]), estimates, None, None, classes, points)
     return {p: r.to_dict() for p, r in results.items()}
 
 
