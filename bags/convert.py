@@ -121,10 +121,8 @@ def convert_sequence(root: str | Path, sequence: str, out_dir: str | Path, step:
                     progress.value += 1
         writer.close()
     except BaseException:
-        try:
+        with contextlib.suppress(Exception):  # the original error is the one to report
             writer.close()
-        except Exception:
-            pass
         shutil.rmtree(partial, ignore_errors=True)
         raise
     shutil.rmtree(final, ignore_errors=True)
