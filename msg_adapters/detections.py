@@ -154,7 +154,7 @@ def poses_to_marker_array(types: MessageTypes, header: Any, poses: Sequence[Obje
     score; markers of ``stale_ids`` (objects no longer seen) are deleted."""
     markers = []
     for p in poses:
-        pose = matrix_to_pose_msg(types, p.matrix)
+        pose = matrix_to_pose_msg(types, p.matrix)  # messages are not shared: the text marker gets its own
         size = _vector(types, extents.get(p.class_name, (0.05,) * 3))
         markers.append(types.new("visualization_msgs/msg/Marker", header=header, ns=namespace, id=2 * p.track_id,
                                  type=1, action=0, pose=pose, scale=size, color=_colour(types, p.class_id)))

@@ -84,10 +84,12 @@ def depth_to_metres(msg: Any) -> np.ndarray:
 
 def metres_to_depth_image(types: MessageTypes, depth: np.ndarray, header: Any) -> Any:
     """A 16UC1 Image in millimetres (REP 118) from float metres; 0 stays unknown."""
-    depth = np.asarray(depth, dtype=np.float64)
+    depth = np.asarray(depth, dtype=np.float32)
     if depth.ndim != 2:
         raise MessageError(f"depth must be H x W, got shape {depth.shape}")
-    mm = np.clip(np.rint(np.nan_to_num(depth) * 1000.0), 0, 65535).astype("<u2")
+    scaled = depth * np.float32(1000.0)
+    scaled[~np.isfinite(scaled)] = 0.0
+    mm = np.rint(np.clip(scaled, 0.0, 65535.0, out=scaled), out=scaled).astype("<u2")
     h, w = depth.shape
     return types.new("sensor_msgs/msg/Image", header=header, height=h, width=w, encoding="16UC1", is_bigendian=0,
                      step=2 * w, data=types.numbers(mm.view(np.uint8).reshape(-1), np.uint8))

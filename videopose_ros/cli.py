@@ -35,6 +35,16 @@ def _preview(args: argparse.Namespace) -> None:
 
 
 def _bench(args: argparse.Namespace) -> None:
+    if args.convert:
+        import json
+
+        from bags.bench import bench_convert
+
+        text = json.dumps({"convert": bench_convert(args.convert, repeats=args.repeats)}, indent=2)
+        print(text)
+        if args.out:
+            Path(args.out).write_text(text + "\n")
+        return
     from videopose_ros.bench import run_bench
 
     run_bench(args)
@@ -281,6 +291,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     bench.add_argument("--out", default=None, help="also write the JSON to this file")
+    bench.add_argument("--convert", metavar="ROOT", help="instead: time converting the first sequence of ROOT to a "
+                       "bag against reading its files (JSON)")
     bench.set_defaults(run=_bench)
     return parser
 
