@@ -1,8 +1,356 @@
-"""The ROS 2 node. Not built yet: the streaming engine it wraps comes in a later issue."""
+"""``pose_node``: the ROS 2 node around the streaming engine (thin glue: parameters, topics,
+pairing of inputs by stamp, a worker thread, publishing). All conversion is in ``msg_adapters``,
+all inference in ``engine``.
 
+Inputs: ``image``, ``camera_info``, ``odom`` and optionally ``detections``; outputs under the
+node's name (``~/detections``, ``~/poses``, ``~/pose_<class>``, ``~/markers``, ``~/label_info``,
+``~/overlay``), ``/tf`` and ``/diagnostics``; ``~/reset`` clears the memory. Inference runs on one
+worker thread with a one-frame slot: the newest frame replaces one still waiting, and the
+replaced one is counted as skipped, so callbacks never block and nothing queues without bound.
+"""
+
+from __future__ import annotations
+
+import statistics
 import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseArray, PoseStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image
+from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
+from vision_msgs.msg import Detection2DArray, Detection3DArray, LabelInfo
+from visualization_msgs.msg import MarkerArray
+
+from msg_adapters.detections import (
+    detection2d_array_to_boxes,
+    label_info,
+    pose_to_pose_stamped,
+    poses_to_detection3d_array,
+    poses_to_marker_array,
+    poses_to_pose_array,
+    poses_to_tf_message,
+)
+from msg_adapters.sensors import (
+    MessageError,
+    camera_info_to_model,
+    check_image_matches,
+    image_to_rgb,
+    odometry_to_camera_pose,
+    rgb_to_image,
+)
+from msg_adapters.types import RclpyTypes, stamp_ns
+from videopose_ros.engine import EngineConfig, EngineFrame, ObjectPose, PoseEstimator
+from videopose_ros.motion import PoseBuffer
+from videopose_ros.overlay import draw_overlay
+
+THROTTLE_S = 5.0
 
 
-def main() -> None:
-    print("pose_node: not built yet; the streaming inference engine it wraps is still to come", file=sys.stderr)
-    sys.exit(1)
+@dataclass
+class PendingFrame:
+    header: object
+    frame: EngineFrame
+    received: float  # time.monotonic() when the image arrived
+
+
+def _extrinsic(values: list[float]) -> np.ndarray:
+    """x y z qx qy qz qw (child frame <- optical frame) as 4 x 4."""
+    from scipy.spatial.transform import Rotation
+
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_quat(values[3:]).as_matrix()
+    out[:3, 3] = values[:3]
+    return out
+
+
+class PoseNode(Node):
+    def __init__(self) -> None:
+        super().__init__("pose_node")
+        self._declare_parameters()
+        p = self._params()
+        self.types = RclpyTypes()
+        self.engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
+                                                    config=EngineConfig(min_score=p["min_score"],
+                                                                        max_gap_s=p["max_gap_s"]))
+        self.classes = self.engine.classes
+        self.report = set(p["classes"]) if p["classes"] else set(self.classes)
+        unknown = self.report - set(self.classes)
+        if unknown:
+            raise ValueError(f"parameter classes names unknown classes {sorted(unknown)}")
+        from videopose_ros.weights import WEIGHTS_DIR  # noqa: F401 - the package's data is importable
+
+        self.extents = self._extents()
+        self.odom_extrinsic = _extrinsic(p["odom_extrinsic"])
+        self.poses = PoseBuffer(tolerance_s=p["sync_tolerance_s"])
+        self.camera_infos: deque[tuple[int, object]] = deque(maxlen=30)
+        self.detections: deque[tuple[int, list]] = deque(maxlen=30)
+        self.sync_tolerance_ns = int(p["sync_tolerance_s"] * 1e9)
+        self.use_detections = p["use_detections"]
+
+        qos = qos_profile_sensor_data if p["input_qos"] == "sensor_data" else QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(Image, "image", self._on_image, qos)
+        self.create_subscription(CameraInfo, "camera_info", self._on_camera_info, qos)
+        self.create_subscription(Odometry, "odom", self._on_odom, qos)
+        if self.use_detections:
+            self.create_subscription(Detection2DArray, "detections", self._on_detections, qos)
+
+        self.pub_detections = self.create_publisher(Detection3DArray, "~/detections", 10)
+        self.pub_poses = self.create_publisher(PoseArray, "~/poses", 10)
+        self.pub_markers = self.create_publisher(MarkerArray, "~/markers", 10)
+        self.pub_overlay = self.create_publisher(Image, "~/overlay", 2)
+        self.pub_tf = self.create_publisher(TFMessage, "/tf", 10) if p["publish_tf"] else None
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_label_info = self.create_publisher(LabelInfo, "~/label_info", latched)
+        self.pub_label_info.publish(label_info(self.types, self.types.new("std_msgs/msg/Header"), self.classes,
+                                               p["min_score"]))
+        self.pub_per_class = {}
+        if p["per_class_topics"]:
+            self.pub_per_class = {name: self.create_publisher(PoseStamped, f"~/pose_{name}", 10)
+                                  for name in self.classes if name in self.report}
+        self.publish_overlay = p["publish_overlay"]
+        self.create_service(Trigger, "~/reset", self._on_reset)
+
+        self._slot: PendingFrame | None = None
+        self._slot_lock = threading.Condition()
+        self._stop = False
+        self._published_tracks: set[int] = set()
+        self.stats = {"received": 0, "processed": 0, "skipped": 0, "rejected": 0, "without_odometry": 0}
+        self.latencies: deque[float] = deque(maxlen=300)
+        self.process_times: deque[float] = deque(maxlen=300)
+        self._worker = threading.Thread(target=self._work, name="videopose-inference", daemon=True)
+        self._worker.start()
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.add_on_set_parameters_callback(self._refuse_runtime_changes)
+        self.get_logger().info(
+            f"VideoPose on {p['device']} ({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
+            f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}")
+
+    # --- parameters ------------------------------------------------------------------------
+
+    def _declare_parameters(self) -> None:
+        def number(name: str, value: float, lo: float, hi: float, text: str) -> None:
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]))
+
+        self.declare_parameter("checkpoint", "", ParameterDescriptor(
+            description="model checkpoint; empty: the shipped temporal model", read_only=True))
+        self.declare_parameter("device", "cpu", ParameterDescriptor(description="torch device: cpu or cuda",
+                                                                    read_only=True))
+        self.declare_parameter("classes", [""], ParameterDescriptor(
+            description="class names to report; empty: all", read_only=True))
+        number("min_score", 0.0, 0.0, 1.0, "objects scoring less are not reported")
+        number("sync_tolerance_s", 0.01, 0.0, 1.0, "largest stamp difference paired as one frame (s)")
+        number("max_gap_s", 1.0, 0.0, 60.0, "a longer gap between frames resets the memory (s)")
+        self.declare_parameter("odom_extrinsic", [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], ParameterDescriptor(
+            description="static transform child frame of odom <- camera optical frame: x y z qx qy qz qw",
+            read_only=True))
+        self.declare_parameter("input_qos", "sensor_data", ParameterDescriptor(
+            description="QoS of the inputs: sensor_data (best effort) or reliable", read_only=True))
+        self.declare_parameter("use_detections", False, ParameterDescriptor(
+            description="take ROIs from the detections topic instead of the label head", read_only=True))
+        self.declare_parameter("per_class_topics", True, ParameterDescriptor(
+            description="publish ~/pose_<class> for each class", read_only=True))
+        self.declare_parameter("publish_tf", True, ParameterDescriptor(description="publish /tf", read_only=True))
+        self.declare_parameter("publish_overlay", True, ParameterDescriptor(
+            description="draw ~/overlay while someone subscribes", read_only=True))
+
+    def _params(self) -> dict:
+        p = {name: self.get_parameter(name).value for name in (
+            "checkpoint", "device", "classes", "min_score", "sync_tolerance_s", "max_gap_s", "odom_extrinsic",
+            "input_qos", "use_detections", "per_class_topics", "publish_tf", "publish_overlay")}
+        p["classes"] = [c for c in p["classes"] if c]
+        if p["input_qos"] not in ("sensor_data", "reliable"):
+            raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
+        extrinsic = list(p["odom_extrinsic"])
+        if len(extrinsic) != 7 or not np.all(np.isfinite(extrinsic)) or np.linalg.norm(extrinsic[3:]) < 1e-6:
+            raise ValueError(f"parameter odom_extrinsic must be x y z qx qy qz qw, got {extrinsic}")
+        return p
+
+    def _refuse_runtime_changes(self, params: list) -> SetParametersResult:
+        for param in params:
+            if param.name in ("min_score",) and not 0.0 <= float(param.value) <= 1.0:
+                return SetParametersResult(successful=False, reason="min_score must lie in [0, 1]")
+        return SetParametersResult(successful=True)
+
+    def _extents(self) -> dict[str, np.ndarray]:
+        from videopose_ros.data.shapes import CLASS_SHAPES
+
+        extents = {}
+        for name in self.classes:
+            shape = CLASS_SHAPES.get(name)
+            if shape is not None:
+                points = shape.sample_surface(500, np.random.default_rng(0))
+                extents[name] = points.max(axis=0) - points.min(axis=0)
+        return extents
+
+    # --- inputs -----------------------------------------------------------------------------
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=THROTTLE_S)
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        try:
+            self.camera_infos.append((stamp_ns(msg.header), camera_info_to_model(msg)))
+        except MessageError as exc:
+            self._warn(f"camera_info rejected: {exc}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            self.poses.add(stamp_ns(msg.header) / 1e9, odometry_to_camera_pose(msg, self.odom_extrinsic))
+        except (MessageError, ValueError) as exc:
+            self._warn(f"odometry rejected: {exc}")
+
+    def _on_detections(self, msg: Detection2DArray) -> None:
+        try:
+            self.detections.append((stamp_ns(msg.header), detection2d_array_to_boxes(msg)))
+        except MessageError as exc:
+            self._warn(f"detections rejected: {exc}")
+
+    def _match(self, buffer: deque, stamp: int) -> object | None:
+        best = min(buffer, key=lambda item: abs(item[0] - stamp), default=None)
+        if best is None or abs(best[0] - stamp) > self.sync_tolerance_ns:
+            return None
+        return best[1]
+
+    def _on_image(self, msg: Image) -> None:
+        self.stats["received"] += 1
+        stamp = stamp_ns(msg.header)
+        try:
+            camera = self._match(self.camera_infos, stamp)
+            if camera is None:
+                raise MessageError("no camera_info with this stamp yet" if not self.camera_infos else
+                                   f"no camera_info within {self.sync_tolerance_ns / 1e9:.3f} s of the image")
+            rgb = image_to_rgb(msg)
+            check_image_matches(rgb.shape[1], rgb.shape[0], camera)
+        except MessageError as exc:
+            self.stats["rejected"] += 1
+            self._warn(f"image at {stamp / 1e9:.3f} s skipped: {exc}")
+            return
+        boxes = None
+        if self.use_detections:
+            boxes = self._match(self.detections, stamp)
+            if boxes is None:
+                self.stats["rejected"] += 1
+                self._warn(f"image at {stamp / 1e9:.3f} s skipped: no detections with its stamp")
+                return
+        pose = self.poses.at(stamp / 1e9)
+        frame = EngineFrame(rgb, camera.K, stamp / 1e9, pose, boxes)
+        with self._slot_lock:
+            if self._slot is not None:
+                self.stats["skipped"] += 1
+            self._slot = PendingFrame(msg.header, frame, time.monotonic())
+            self._slot_lock.notify()
+
+    # --- inference and outputs ----------------------------------------------------------------
+
+    def _work(self) -> None:
+        while True:
+            with self._slot_lock:
+                while self._slot is None and not self._stop:
+                    self._slot_lock.wait(timeout=0.5)
+                if self._stop:
+                    return
+                pending, self._slot = self._slot, None
+            try:
+                start = time.monotonic()
+                poses = self.engine.step(pending.frame)
+                self._publish(pending, [p for p in poses if p.class_name in self.report])
+                self.process_times.append(time.monotonic() - start)
+                self.latencies.append(time.monotonic() - pending.received)
+                self.stats["processed"] += 1
+                if pending.frame.camera_pose is None:
+                    self.stats["without_odometry"] += 1
+                    self._warn("no odometry at the image stamp: the memory moves with identity motion")
+                for name, count in self.engine.stats.unknown_classes.items():
+                    self._warn(f"detections name an unknown class {name!r} ({count} so far)")
+            except Exception as exc:  # noqa: BLE001 - a bad frame must not stop the node
+                self.stats["rejected"] += 1
+                self._warn(f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
+
+    def _publish(self, pending: PendingFrame, poses: list[ObjectPose]) -> None:
+        header = pending.header
+        types = self.types
+        self.pub_detections.publish(poses_to_detection3d_array(types, header, poses, self.extents))
+        self.pub_poses.publish(poses_to_pose_array(types, header, poses))
+        for pose in poses:
+            publisher = self.pub_per_class.get(pose.class_name)
+            if publisher is not None:
+                publisher.publish(pose_to_pose_stamped(types, header, pose))
+        if self.pub_tf is not None and poses:
+            self.pub_tf.publish(poses_to_tf_message(types, header, poses))
+        tracks = {p.track_id for p in poses}
+        self.pub_markers.publish(poses_to_marker_array(types, header, poses, self.extents,
+                                                       sorted(self._published_tracks - tracks)))
+        self._published_tracks = tracks
+        if self.publish_overlay and self.pub_overlay.get_subscription_count() > 0:
+            picture = draw_overlay(pending.frame.rgb, pending.frame.K, poses, self.extents)
+            self.pub_overlay.publish(rgb_to_image(types, picture, header))
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.engine.reset()
+        response.success = True
+        response.message = "memory cleared"
+        self.get_logger().info("memory reset on request")
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: VideoPose", hardware_id="videopose")
+        rate = 1.0 / statistics.mean(self.process_times) if self.process_times else 0.0
+        latency = sorted(self.latencies)
+        values = {
+            **{k: str(v) for k, v in self.stats.items()},
+            "inference_rate_hz": f"{rate:.2f}",
+            "latency_median_ms": f"{1000 * latency[len(latency) // 2]:.1f}" if latency else "n/a",
+            "latency_p95_ms": f"{1000 * latency[int(0.95 * (len(latency) - 1))]:.1f}" if latency else "n/a",
+            "warp_uses_odometry": str(len(self.poses) > 0 and self.stats["without_odometry"] < self.stats["processed"]),
+            "memory_resets": str(sum(self.engine.stats.resets.values())),
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        status.level = DiagnosticStatus.OK if self.stats["processed"] else DiagnosticStatus.WARN
+        status.message = "running" if self.stats["processed"] else "waiting for frames"
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(array)
+
+    def destroy_node(self) -> None:
+        with self._slot_lock:
+            self._stop = True
+            self._slot_lock.notify()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = PoseNode()
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"pose_node: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
