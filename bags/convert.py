@@ -69,11 +69,11 @@ def _frame_messages(frame: Frame, classes: Sequence[str], extents: dict[str, np.
     gt_poses = [ObjectPose(int(c), names[i], int(c), frame.poses[i][:3, :3], matrix_to_quat(frame.poses[i][:3, :3]),
                            frame.poses[i][:3, 3], edges[i], 1.0) for i, c in enumerate(frame.class_ids)]
     return {
-        topics.COLOR: rgb_to_image(types, frame.rgb, cam),
         topics.CAMERA_INFO: model_to_camera_info(types, frame.K, w, h, cam),
-        topics.DEPTH: metres_to_depth_image(types, frame.depth, cam),
         topics.ODOM: camera_pose_to_odometry(types, frame.camera_pose, header(types, stamp, topics.WORLD_FRAME),
                                              topics.CAMERA_FRAME),
+        topics.COLOR: rgb_to_image(types, frame.rgb, cam),
+        topics.DEPTH: metres_to_depth_image(types, frame.depth, cam),
         topics.GT_OBJECTS: types.new("vision_msgs/msg/Detection3DArray", header=cam, detections=objects),
         topics.GT_BOXES: boxes_to_detection2d_array(types, cam, names, edges, ids=instances),
         topics.GT_MARKERS: poses_to_marker_array(types, cam, gt_poses, extents, namespace="ground_truth"),

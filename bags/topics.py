@@ -11,11 +11,11 @@ GT_OBJECTS = "/ground_truth/objects"
 GT_BOXES = "/ground_truth/boxes"
 GT_MARKERS = "/ground_truth/markers"
 
-TYPES = {
-    COLOR: "sensor_msgs/msg/Image",
+TYPES = {  # in the order each frame's messages are written: camera_info and odometry before the image
     CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
-    DEPTH: "sensor_msgs/msg/Image",
     ODOM: "nav_msgs/msg/Odometry",
+    COLOR: "sensor_msgs/msg/Image",
+    DEPTH: "sensor_msgs/msg/Image",
     GT_OBJECTS: "vision_msgs/msg/Detection3DArray",
     GT_BOXES: "vision_msgs/msg/Detection2DArray",
     GT_MARKERS: "visualization_msgs/msg/MarkerArray",

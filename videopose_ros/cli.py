@@ -173,6 +173,24 @@ def _replay(args: argparse.Namespace) -> None:
         print(f"no AUC fell by more than {args.tolerance} against {args.baseline}")
 
 
+def _play(args: argparse.Namespace) -> None:
+    import rclpy
+
+    from bags.player import play
+
+    rclpy.init()
+    node = rclpy.create_node("videopose_player")
+    try:
+        sent = play(args.bag, node, rate=args.rate, loop=args.loop, clock=args.clock, topics=args.topics)
+        print(f"published {sent} messages")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -280,6 +298,14 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.set_defaults(run=_replay)
+
+    play = sub.add_parser("play", help="publish a bag over DDS with its recorded timing (like ros2 bag play)")
+    play.add_argument("bag", help="bag folder or .mcap file")
+    play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    play.add_argument("--loop", action="store_true", help="start over at the end (stamps jump back)")
+    play.add_argument("--clock", action="store_true", help="publish /clock with the bag time (for use_sim_time)")
+    play.add_argument("--topics", nargs="*", help="only these topics (default: all)")
+    play.set_defaults(run=_play)
 
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
     bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],

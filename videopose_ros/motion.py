@@ -21,6 +21,10 @@ class PoseBuffer:
     def __len__(self) -> int:
         return len(self._stamps)
 
+    def newest(self) -> float:
+        """Stamp of the newest sample (-inf when empty)."""
+        return self._stamps[-1] if self._stamps else float("-inf")
+
     def clear(self) -> None:
         self._stamps.clear()
         self._poses.clear()

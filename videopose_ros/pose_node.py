@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
@@ -55,6 +56,7 @@ from videopose_ros.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 
 THROTTLE_S = 5.0
+ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
 
 
 @dataclass
@@ -88,8 +90,6 @@ class PoseNode(Node):
         unknown = self.report - set(self.classes)
         if unknown:
             raise ValueError(f"parameter classes names unknown classes {sorted(unknown)}")
-        from videopose_ros.weights import WEIGHTS_DIR  # noqa: F401 - the package's data is importable
-
         self.extents = self._extents()
         self.odom_extrinsic = _extrinsic(p["odom_extrinsic"])
         self.poses = PoseBuffer(tolerance_s=p["sync_tolerance_s"])
@@ -125,6 +125,7 @@ class PoseNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self._slot: PendingFrame | None = None
+        self._unpaired: Image | None = None
         self._slot_lock = threading.Condition()
         self._stop = False
         self._published_tracks: set[int] = set()
@@ -187,15 +188,10 @@ class PoseNode(Node):
         return SetParametersResult(successful=True)
 
     def _extents(self) -> dict[str, np.ndarray]:
+        """Each class's size (the YCB objects' real sizes, as the synthetic shapes are built)."""
         from videopose_ros.data.shapes import CLASS_SHAPES
 
-        extents = {}
-        for name in self.classes:
-            shape = CLASS_SHAPES.get(name)
-            if shape is not None:
-                points = shape.sample_surface(500, np.random.default_rng(0))
-                extents[name] = points.max(axis=0) - points.min(axis=0)
-        return extents
+        return {name: np.ptp(CLASS_SHAPES[name].bounds, axis=0) for name in self.classes if name in CLASS_SHAPES}
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -207,6 +203,10 @@ class PoseNode(Node):
             self.camera_infos.append((stamp_ns(msg.header), camera_info_to_model(msg)))
         except MessageError as exc:
             self._warn(f"camera_info rejected: {exc}")
+            return
+        waiting, self._unpaired = self._unpaired, None
+        if waiting is not None:  # an image that came before its camera_info
+            self._on_image(waiting, retry=True)
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -226,11 +226,18 @@ class PoseNode(Node):
             return None
         return best[1]
 
-    def _on_image(self, msg: Image) -> None:
-        self.stats["received"] += 1
+    def _on_image(self, msg: Image, retry: bool = False) -> None:
+        if not retry:
+            self.stats["received"] += 1
         stamp = stamp_ns(msg.header)
         try:
             camera = self._match(self.camera_infos, stamp)
+            if camera is None and not retry:
+                if self._unpaired is not None:
+                    self.stats["rejected"] += 1
+                    self._warn("an image found no camera_info with its stamp")
+                self._unpaired = msg  # its camera_info may follow; it is retried then
+                return
             if camera is None:
                 raise MessageError("no camera_info with this stamp yet" if not self.camera_infos else
                                    f"no camera_info within {self.sync_tolerance_ns / 1e9:.3f} s of the image")
@@ -247,8 +254,7 @@ class PoseNode(Node):
                 self.stats["rejected"] += 1
                 self._warn(f"image at {stamp / 1e9:.3f} s skipped: no detections with its stamp")
                 return
-        pose = self.poses.at(stamp / 1e9)
-        frame = EngineFrame(rgb, camera.K, stamp / 1e9, pose, boxes)
+        frame = EngineFrame(rgb, camera.K, stamp / 1e9, None, boxes)  # the camera pose is looked up in the worker
         with self._slot_lock:
             if self._slot is not None:
                 self.stats["skipped"] += 1
@@ -267,6 +273,7 @@ class PoseNode(Node):
                 pending, self._slot = self._slot, None
             try:
                 start = time.monotonic()
+                pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
                 poses = self.engine.step(pending.frame)
                 self._publish(pending, [p for p in poses if p.class_name in self.report])
                 self.process_times.append(time.monotonic() - start)
@@ -277,9 +284,18 @@ class PoseNode(Node):
                     self._warn("no odometry at the image stamp: the memory moves with identity motion")
                 for name, count in self.engine.stats.unknown_classes.items():
                     self._warn(f"detections name an unknown class {name!r} ({count} so far)")
-            except Exception as exc:  # noqa: BLE001 - a bad frame must not stop the node
+            except Exception as exc:
                 self.stats["rejected"] += 1
                 self._warn(f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
+
+    def _camera_pose(self, stamp: float) -> np.ndarray | None:
+        """The camera pose at ``stamp``; odometry a little behind the image is waited for briefly."""
+        deadline = time.monotonic() + ODOM_WAIT_S
+        while True:
+            pose = self.poses.at(stamp)
+            if pose is not None or time.monotonic() > deadline or self.poses.newest() >= stamp:
+                return pose
+            time.sleep(0.002)
 
     def _publish(self, pending: PendingFrame, poses: list[ObjectPose]) -> None:
         header = pending.header
@@ -340,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
         node = PoseNode()
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, FileNotFoundError) as exc:
         print(f"pose_node: error: {exc}", file=sys.stderr)

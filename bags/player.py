@@ -1,0 +1,69 @@
+"""``videopose play``: publish a bag's topics over DDS with their recorded timing and types (a
+small stand-in for ``ros2 bag play``, which does not install from pip). Messages go out as the
+bag's serialized bytes, so nothing is re-encoded; ``/clock`` follows the bag time on request."""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from bags.reader import BagError, bag_path
+from msg_adapters.typestore import bag_typestore
+
+
+def _message_class(msgtype: str) -> type:
+    package, kind, name = msgtype.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.{kind}"), name)
+    except (ImportError, AttributeError) as exc:
+        raise BagError(f"message type {msgtype} is not available to rclpy here") from exc
+
+
+def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, clock: bool = False,
+         topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None) -> int:
+    """Publish the bag through ``node`` (an rclpy Node); returns the number of messages sent.
+
+    ``stop`` is an optional ``threading.Event`` that ends playback early."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from rosgraph_msgs.msg import Clock
+
+    if rate <= 0:
+        raise ValueError(f"rate must be positive, got {rate}")
+    path = bag_path(path)
+    qos = QoSProfile(depth=qos_depth, reliability=ReliabilityPolicy.RELIABLE)
+    sent = 0
+    try:
+        with AnyReader([path], default_typestore=bag_typestore()) as reader:
+            connections = [c for c in reader.connections if topics is None or c.topic in topics]
+            if topics:
+                missing = set(topics) - {c.topic for c in connections}
+                if missing:
+                    raise BagError(f"{path}: no topics {sorted(missing)} (it has {sorted(reader.topics)})")
+            publishers = {c.topic: node.create_publisher(_message_class(c.msgtype), c.topic, qos) for c in connections}
+            clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+            time.sleep(0.5)  # let subscribers discover the publishers
+            while True:
+                start_wall, start_bag = time.monotonic(), None
+                for connection, timestamp, raw in reader.messages(connections=connections):
+                    if stop is not None and stop.is_set():
+                        return sent
+                    start_bag = timestamp if start_bag is None else start_bag
+                    due = start_wall + (timestamp - start_bag) / 1e9 / rate
+                    delay = due - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    if clock_pub is not None:
+                        message = Clock()
+                        message.clock.sec, message.clock.nanosec = divmod(timestamp, 1_000_000_000)
+                        clock_pub.publish(message)
+                    publishers[connection.topic].publish(bytes(raw))
+                    sent += 1
+                if not loop:
+                    return sent
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags' reader errors for damaged files
+        raise BagError(f"{path}: not a readable bag ({exc.__class__.__name__}: {exc})") from exc
