@@ -40,6 +40,7 @@ loss:
   pose: 1.0
   reg: 1.0
   inner_prod: 1.0
+  translation: 0.0
 schedule:
   epochs: 50
   max_steps: null

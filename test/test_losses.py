@@ -82,7 +82,14 @@ def test_quaternion_regulariser_and_inner_product() -> None:
 
 
 def test_total_is_the_weighted_sum() -> None:
-    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0)))
-    assert terms.total().item() == 15.0
-    assert terms.total(L.LossWeights(depth=0.0, pose=10.0)).item() == 2 + 30 + 4 + 5
-    assert terms.as_floats()["inner_prod"] == 5.0
+    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)))
+    assert terms.total().item() == 15.0  # the paper's five terms; translation weighs 0 by default
+    assert terms.total(L.LossWeights(depth=0.0, pose=10.0, translation=0.5)).item() == 2 + 30 + 4 + 5 + 3
+    assert terms.as_floats()["inner_prod"] == 5.0 and terms.as_floats()["translation"] == 6.0
+
+
+def test_translation_loss_is_the_mean_l1_distance() -> None:
+    est = torch.tensor([[0.1, 0.0, 1.0], [0.0, 0.0, 0.5]])
+    gt = torch.tensor([[0.0, 0.0, 1.2], [0.0, -0.1, 0.5]])
+    torch.testing.assert_close(L.translation_loss(est, gt), torch.tensor((0.1 + 0.2 + 0.1) / 2))
+    assert L.translation_loss(est[:0], gt[:0]).item() == 0.0

@@ -1,4 +1,5 @@
-"""VideoPose's training loss: L_depth + L_label + L_pose + L_reg + L_inner_prod (weights configurable).
+"""VideoPose's training loss: L_depth + L_label + L_pose + L_reg + L_inner_prod (weights configurable),
+plus an optional translation term.
 
 - L_depth: L1 between predicted and true depth where the true depth is valid (> 0);
 - L_label: cross entropy of the per-pixel class logits (background = 0);
@@ -6,7 +7,10 @@
   symmetric classes the closest-point form (each true-posed point to its nearest estimated-posed
   point), as PoseCNN's ShapeMatch loss;
 - L_reg = |1 - ||q~|| | keeps the raw quaternion near unit norm;
-- L_inner_prod = 1 - |<q~/||q~||, q>|, a cosine loss indifferent to the sign of q.
+- L_inner_prod = 1 - |<q~/||q~||, q>|, a cosine loss indifferent to the sign of q;
+- L_translation (not in the paper; weight 0 by default): mean L1 distance (m) of the translation,
+  which trains Tz and the centre offset directly instead of only through L_pose, where a wrong
+  rotation of an off-centre model also pulls the translation (config ``loss.translation``).
 """
 
 from __future__ import annotations
@@ -72,6 +76,11 @@ def inner_product_loss(q_est: torch.Tensor, q_gt: torch.Tensor) -> torch.Tensor:
     return _mean(1.0 - (unit * q_gt).sum(-1).abs())
 
 
+def translation_loss(t_est: torch.Tensor, t_gt: torch.Tensor) -> torch.Tensor:
+    """Mean over objects of the L1 distance of the translations (m)."""
+    return _mean((t_est - t_gt).abs().sum(-1))
+
+
 @dataclass(frozen=True)
 class LossWeights:
     depth: float = 1.0
@@ -79,6 +88,7 @@ class LossWeights:
     pose: float = 1.0
     reg: float = 1.0
     inner_prod: float = 1.0
+    translation: float = 0.0  # the paper's loss has no such term
 
 
 @dataclass
@@ -88,6 +98,7 @@ class LossTerms:
     pose: torch.Tensor
     reg: torch.Tensor
     inner_prod: torch.Tensor
+    translation: torch.Tensor
 
     def total(self, weights: LossWeights = LossWeights()) -> torch.Tensor:
         return sum(getattr(weights, f.name) * getattr(self, f.name) for f in fields(self))  # type: ignore[return-value]
@@ -115,4 +126,5 @@ def videopose_loss(
         pose=pose_loss(q_est, t_est, q_gt, t_gt, points, symmetric),
         reg=quaternion_norm_loss(q_est),
         inner_prod=inner_product_loss(q_est, q_gt),
+        translation=translation_loss(t_est, t_gt),
     )

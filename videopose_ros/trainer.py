@@ -239,7 +239,9 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     def on_signal(signum: int, _frame: object) -> None:
         raise _StopSignalError(signal.Signals(signum).name)
 
-    previous = signal.signal(signal.SIGTERM, on_signal)
+    # Ctrl-C and SIGTERM both end with a checkpoint; SIGINT is set explicitly because a shell
+    # starts background jobs with it ignored.
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     bar = tqdm(total=total, initial=run.step, disable=not (progress and ddp.main), unit="step", dynamic_ncols=True)
     frames_per_step = sched.batch_size * ddp.world * config.clip.clip_length
     try:
@@ -293,7 +295,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
                   f"in {out / LAST}", flush=True)
         raise SystemExit(130) from None
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         bar.close()
     if ddp.world > 1:
         dist.barrier()
