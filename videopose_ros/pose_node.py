@@ -15,7 +15,7 @@ import statistics
 import sys
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +56,7 @@ from videopose_ros.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 
 THROTTLE_S = 5.0
+MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
 
 
@@ -125,7 +126,8 @@ class PoseNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self._slot: PendingFrame | None = None
-        self._unpaired: Image | None = None
+        self._last_warned: dict[str, float] = {}
+        self._unpaired: OrderedDict[int, Image] = OrderedDict()  # stamp -> image waiting for its partners
         self._slot_lock = threading.Condition()
         self._stop = False
         self._published_tracks: set[int] = set()
@@ -195,30 +197,35 @@ class PoseNode(Node):
 
     # --- inputs -----------------------------------------------------------------------------
 
-    def _warn(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=THROTTLE_S)
+    def _warn(self, kind: str, text: str) -> None:
+        """A warning at most every THROTTLE_S seconds per kind of problem (rclpy's own throttle
+        is per call site, which would let one problem hide another)."""
+        now = time.monotonic()
+        if now - self._last_warned.get(kind, -np.inf) >= THROTTLE_S:
+            self._last_warned[kind] = now
+            self.get_logger().warning(text)
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         try:
             self.camera_infos.append((stamp_ns(msg.header), camera_info_to_model(msg)))
         except MessageError as exc:
-            self._warn(f"camera_info rejected: {exc}")
+            self._warn("camera_info", f"camera_info rejected: {exc}")
             return
-        waiting, self._unpaired = self._unpaired, None
-        if waiting is not None:  # an image that came before its camera_info
-            self._on_image(waiting, retry=True)
+        self._try_pairing()
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
             self.poses.add(stamp_ns(msg.header) / 1e9, odometry_to_camera_pose(msg, self.odom_extrinsic))
         except (MessageError, ValueError) as exc:
-            self._warn(f"odometry rejected: {exc}")
+            self._warn("odometry", f"odometry rejected: {exc}")
 
     def _on_detections(self, msg: Detection2DArray) -> None:
         try:
             self.detections.append((stamp_ns(msg.header), detection2d_array_to_boxes(msg)))
         except MessageError as exc:
-            self._warn(f"detections rejected: {exc}")
+            self._warn("detections", f"detections rejected: {exc}")
+            return
+        self._try_pairing()
 
     def _match(self, buffer: deque, stamp: int) -> object | None:
         best = min(buffer, key=lambda item: abs(item[0] - stamp), default=None)
@@ -226,34 +233,35 @@ class PoseNode(Node):
             return None
         return best[1]
 
-    def _on_image(self, msg: Image, retry: bool = False) -> None:
-        if not retry:
-            self.stats["received"] += 1
+    def _on_image(self, msg: Image) -> None:
+        """Hold the image until its camera_info (and detections, when used) with the same stamp
+        are there, since topics arrive in any order; the oldest of too many waiting images is
+        given up."""
+        self.stats["received"] += 1
+        self._unpaired[stamp_ns(msg.header)] = msg
+        while len(self._unpaired) > MAX_UNPAIRED:
+            old, _ = self._unpaired.popitem(last=False)
+            self.stats["rejected"] += 1
+            missing = "camera_info" if self._match(self.camera_infos, old) is None else "detections"
+            self._warn(f"unpaired {missing}", f"image at {old / 1e9:.3f} s skipped: no {missing} with its stamp")
+        self._try_pairing()
+
+    def _try_pairing(self) -> None:
+        for stamp in list(self._unpaired):
+            camera = self._match(self.camera_infos, stamp)
+            boxes = self._match(self.detections, stamp) if self.use_detections else None
+            if camera is not None and (boxes is not None or not self.use_detections):
+                self._submit(self._unpaired.pop(stamp), camera, boxes)
+
+    def _submit(self, msg: Image, camera: object, boxes: list | None) -> None:
         stamp = stamp_ns(msg.header)
         try:
-            camera = self._match(self.camera_infos, stamp)
-            if camera is None and not retry:
-                if self._unpaired is not None:
-                    self.stats["rejected"] += 1
-                    self._warn("an image found no camera_info with its stamp")
-                self._unpaired = msg  # its camera_info may follow; it is retried then
-                return
-            if camera is None:
-                raise MessageError("no camera_info with this stamp yet" if not self.camera_infos else
-                                   f"no camera_info within {self.sync_tolerance_ns / 1e9:.3f} s of the image")
             rgb = image_to_rgb(msg)
             check_image_matches(rgb.shape[1], rgb.shape[0], camera)
         except MessageError as exc:
             self.stats["rejected"] += 1
-            self._warn(f"image at {stamp / 1e9:.3f} s skipped: {exc}")
+            self._warn(f"image: {str(exc)[:40]}", f"image at {stamp / 1e9:.3f} s skipped: {exc}")
             return
-        boxes = None
-        if self.use_detections:
-            boxes = self._match(self.detections, stamp)
-            if boxes is None:
-                self.stats["rejected"] += 1
-                self._warn(f"image at {stamp / 1e9:.3f} s skipped: no detections with its stamp")
-                return
         frame = EngineFrame(rgb, camera.K, stamp / 1e9, None, boxes)  # the camera pose is looked up in the worker
         with self._slot_lock:
             if self._slot is not None:
@@ -281,12 +289,12 @@ class PoseNode(Node):
                 self.stats["processed"] += 1
                 if pending.frame.camera_pose is None:
                     self.stats["without_odometry"] += 1
-                    self._warn("no odometry at the image stamp: the memory moves with identity motion")
+                    self._warn("no odometry", "no odometry at the image stamp: the memory moves with identity motion")
                 for name, count in self.engine.stats.unknown_classes.items():
-                    self._warn(f"detections name an unknown class {name!r} ({count} so far)")
+                    self._warn(f"unknown {name}", f"detections name an unknown class {name!r} ({count} so far)")
             except Exception as exc:
                 self.stats["rejected"] += 1
-                self._warn(f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
+                self._warn("failed", f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
 
     def _camera_pose(self, stamp: float) -> np.ndarray | None:
         """The camera pose at ``stamp``; odometry a little behind the image is waited for briefly."""

@@ -1,0 +1,213 @@
+"""pose_node over real DDS (loopback, its own domain): outputs stamped with the image, the reset
+service, and bad input that is logged and skipped while the node keeps publishing good frames."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
+from videopose_ros.model import ModelConfig, VideoPose
+from videopose_ros.model.checkpoint import save_checkpoint
+
+DOMAIN = 73
+TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
+                   memory_channels=8, fused_channels=16, head_width=32)
+NS = "/cam1"
+
+
+class Harness:
+    """A test node that feeds the pose node and records what it publishes."""
+
+    def __init__(self, root: Path, use_detections: bool) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import CameraInfo, Image
+        from tf2_msgs.msg import TFMessage
+        from vision_msgs.msg import Detection2DArray, Detection3DArray, LabelInfo
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.node = rclpy.create_node("pose_node_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        reliable = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_image = self.node.create_publisher(Image, f"{NS}/image", reliable)
+        self.pub_info = self.node.create_publisher(CameraInfo, f"{NS}/camera_info", reliable)
+        self.pub_odom = self.node.create_publisher(Odometry, f"{NS}/odom", reliable)
+        self.pub_det = self.node.create_publisher(Detection2DArray, f"{NS}/detections", reliable)
+        self.got: dict[str, list] = {"detections": [], "tf": [], "diagnostics": [], "label_info": []}
+        prefix = f"{NS}/pose_node"
+        self.node.create_subscription(Detection3DArray, f"{prefix}/detections", self.got["detections"].append, 50)
+        self.node.create_subscription(TFMessage, "/tf", self.got["tf"].append, 50)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.got["diagnostics"].append, 50)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(LabelInfo, f"{prefix}/label_info", self.got["label_info"].append, latched)
+        from std_srvs.srv import Trigger
+
+        self.reset_client = self.node.create_client(Trigger, f"{prefix}/reset")
+        from msg_adapters.types import RclpyTypes
+
+        self.types = RclpyTypes()
+        self.classes = load_classes(root)
+        self.frames = [load_frame(root, f, self.classes) for f in list_frames(root, "0000")]
+        self.use_detections = use_detections
+
+    def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            if done():
+                return True
+        return False
+
+    def send(self, index: int, stamp_ns: int, encoding: str = "rgb8", info: bool = True, odom_nan: bool = False,
+             info_size: tuple[int, int] | None = None, extra_class: str | None = None) -> None:
+        from msg_adapters.detections import boxes_to_detection2d_array
+        from msg_adapters.sensors import camera_pose_to_odometry, model_to_camera_info, rgb_to_image
+        from msg_adapters.types import header
+
+        frame = self.frames[index]
+        h = header(self.types, stamp_ns, "camera_optical")
+        height, width = frame.label.shape
+        if info:
+            w, hh = info_size or (width, height)
+            self.pub_info.publish(model_to_camera_info(self.types, frame.K, w, hh, h))
+        odom = camera_pose_to_odometry(self.types, frame.camera_pose, header(self.types, stamp_ns, "world"), "cam")
+        if odom_nan:
+            odom.pose.pose.position.x = float("nan")
+        self.pub_odom.publish(odom)
+        if self.use_detections:
+            names = [self.classes[c - 1] for c in frame.class_ids]
+            boxes = frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])
+            if extra_class:
+                names.append(extra_class)
+                boxes = np.vstack([boxes, [[5.0, 5.0, 40.0, 40.0]]])
+            self.pub_det.publish(boxes_to_detection2d_array(self.types, h, names, boxes))
+        image = rgb_to_image(self.types, frame.rgb, h)
+        if encoding != "rgb8":
+            image.encoding = encoding
+        self.pub_image.publish(image)
+
+    def outputs_at(self, stamp_ns: int) -> list:
+        return [m for m in self.got["detections"] if m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_ns]
+
+    def diagnostics(self) -> dict[str, str]:
+        last = self.got["diagnostics"][-1].status[0]
+        return {kv.key: kv.value for kv in last.values}
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _start_node(checkpoint: Path, log: Path, *params: str) -> subprocess.Popen:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONUNBUFFERED": "1"}
+    command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args", "-r", f"__ns:={NS}",
+               "-p", f"checkpoint:={checkpoint}", "-p", "input_qos:=reliable", *params]
+    return subprocess.Popen(command, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT)
+
+
+@pytest.fixture(scope="module")
+def checkpoint(synthetic_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("node") / "tiny.pt"
+    save_checkpoint(path, VideoPose(TINY), load_classes(synthetic_root))
+    return path
+
+
+def _run(checkpoint: Path, root: Path, tmp_path: Path, use_detections: bool, body: Callable[[Harness], None]) -> str:
+    log = tmp_path / "node.log"
+    proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}")
+    harness = Harness(root, use_detections)
+    try:
+        assert harness.spin_until(lambda: bool(harness.got["label_info"]), timeout=40), log.read_text()
+        body(harness)
+        assert proc.poll() is None, log.read_text()  # still up after everything
+    finally:
+        harness.close()
+        proc.terminate()
+        proc.wait(timeout=20)
+    assert proc.returncode in (0, -15), log.read_text()
+    return log.read_text()
+
+
+@pytest.mark.slow
+def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path, synthetic_root: Path,
+                                                               tmp_path: Path) -> None:
+    second = 1_000_000_000
+
+    def body(h: Harness) -> None:
+        classes_sent = {h.classes[c - 1] for c in h.frames[0].class_ids}
+        assert [c.class_name for c in h.got["label_info"][0].class_map][1:] == h.classes
+        stamp = 5 * second
+        h.spin_until(lambda: h.node.count_subscribers(f"{NS}/image") > 0 and
+                     h.node.count_subscribers(f"{NS}/detections") > 0)
+        h.send(0, stamp)
+        assert h.spin_until(lambda: bool(h.outputs_at(stamp)))
+        out = h.outputs_at(stamp)[0]
+        assert out.header.frame_id == "camera_optical"
+        assert {d.results[0].hypothesis.class_id for d in out.detections} == classes_sent
+        assert h.spin_until(lambda: any(t.transforms and t.transforms[0].header.stamp.sec == 5 for t in h.got["tf"]))
+        # bad inputs: each is skipped, the next good frame is published
+        bad = [dict(encoding="yuv422"), dict(info_size=(640, 480)), dict(odom_nan=True)]
+        for i, kwargs in enumerate(bad, start=1):
+            h.send(i % len(h.frames), stamp + i * second // 30, **kwargs)
+        h.spin_until(lambda: bool(h.outputs_at(stamp + 3 * second // 30)), timeout=10)
+        assert not h.outputs_at(stamp + second // 30) and not h.outputs_at(stamp + 2 * second // 30)
+        assert h.outputs_at(stamp + 3 * second // 30)  # odometry NaN: published with identity motion
+        good = stamp + 4 * second // 30
+        h.send(4 % len(h.frames), good)
+        assert h.spin_until(lambda: bool(h.outputs_at(good)))
+        # the stamp jumps back (a bag loop): memory resets, outputs continue
+        back = 2 * second
+        h.send(0, back)
+        assert h.spin_until(lambda: bool(h.outputs_at(back)))
+        assert h.spin_until(lambda: bool(h.got["diagnostics"]) and int(h.diagnostics()["memory_resets"]) >= 1,
+                            timeout=5)
+        # a burst faster than inference: frames are skipped, none queue up, the newest is processed
+        burst = [10 * second + i * 1_000_000 for i in range(30)]
+        for i, s in enumerate(burst):
+            h.send(i % len(h.frames), s)
+        assert h.spin_until(lambda: bool(h.outputs_at(burst[-1])), timeout=30)
+        assert h.spin_until(lambda: int(h.diagnostics()["skipped"]) > 0, timeout=5)
+        # external detections naming a class the model does not know: that one is left out
+        odd = 15 * second
+        h.send(0, odd, extra_class="999_unicorn")
+        assert h.spin_until(lambda: bool(h.outputs_at(odd)))
+        assert {d.results[0].hypothesis.class_id for d in h.outputs_at(odd)[0].detections} == classes_sent
+        # the reset service
+        assert h.reset_client.wait_for_service(timeout_sec=10)
+        future = h.reset_client.call_async(__import__("std_srvs.srv", fromlist=["Trigger"]).Trigger.Request())
+        assert h.spin_until(future.done) and future.result().success
+        after = 20 * second
+        h.send(0, after)
+        assert h.spin_until(lambda: bool(h.outputs_at(after)))
+
+    log = _run(checkpoint, synthetic_root, tmp_path, True, body)
+    assert "unsupported image encoding 'yuv422'" in log
+    assert "unknown class '999_unicorn'" in log
+    assert "camera_info says 640x480" in log
+    assert "odometry rejected" in log
+
+
+def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_path: Path) -> None:
+    log = tmp_path / "bad.log"
+    proc = _start_node(checkpoint, log, "-p", "input_qos:=fastest")
+    assert proc.wait(timeout=60) == 2
+    assert "input_qos must be sensor_data or reliable" in log.read_text()
