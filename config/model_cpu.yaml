@@ -16,4 +16,4 @@ model:
   head_width: 256
   freeze_encoder: false
   rotation: allocentric
-  tz: roi_depth
+  tz: box_scale

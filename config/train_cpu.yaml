@@ -17,7 +17,7 @@ model:
   head_width: 256
   freeze_encoder: false
   rotation: allocentric
-  tz: roi_depth
+  tz: box_scale
 data:
   root: out/data/train
   split: train

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -155,11 +156,19 @@ def _replay(args: argparse.Namespace) -> None:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device)
-    report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
+    if args.live:
+        report = _replay_live(args)
+    else:
+        engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device)
+        report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
     print(report_markdown(report))
-    print(f"{report['frames_run']} frames at {report['frames_per_s']:.1f} frames/s; the engine took "
-          f"{100 * report['engine_share']:.0f} % of the time ({report['engine_frames_per_s']:.1f} frames/s alone)")
+    if args.live:
+        node = report["node"]
+        print(f"{report['frames_run']} frames, {report['frames_without_output']} without output (skipped by the "
+              f"node: {node.get('skipped', '?')}); node latency median {node.get('latency_median_ms', '?')} ms")
+    else:
+        print(f"{report['frames_run']} frames at {report['frames_per_s']:.1f} frames/s; the engine took "
+              f"{100 * report['engine_share']:.0f} % of the time ({report['engine_frames_per_s']:.1f} frames/s alone)")
     if args.report:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)
         Path(args.report).write_text(json.dumps(report, indent=2))
@@ -189,6 +198,21 @@ def _play(args: argparse.Namespace) -> None:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def _replay_live(args: argparse.Namespace) -> dict:
+    from bags.live import run_live, score_live, write_recording
+    from videopose_ros.model.checkpoint import load_checkpoint
+
+    if len(args.bags) != 1:
+        raise ValueError("--live takes one bag")
+    _, classes, _ = load_checkpoint(args.checkpoint)
+    log = Path(args.node_log)
+    run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log)
+    report = score_live(args.bags[0], run, classes, args.models)
+    if args.record:
+        print(f"wrote {write_recording(args.record, args.bags[0], run)}")
+    return report
 
 
 def _positive(text: str) -> int:
@@ -297,6 +321,10 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
     replay.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
+    replay.add_argument("--live", action="store_true", help="play the bag over DDS into a pose_node process instead")
+    replay.add_argument("--rate", type=float, default=1.0, help="--live playback speed factor (default 1)")
+    replay.add_argument("--record", help="--live: write inputs and node outputs to this MCAP bag (Foxglove)")
+    replay.add_argument("--node-log", default=os.devnull, help="--live: file for the node's log")
     replay.set_defaults(run=_replay)
 
     play = sub.add_parser("play", help="publish a bag over DDS with its recorded timing (like ros2 bag play)")

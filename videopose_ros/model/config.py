@@ -10,7 +10,7 @@ import yaml
 
 TemporalKind = Literal["none", "rnn", "convgru"]
 RotationKind = Literal["egocentric", "allocentric"]
-TzKind = Literal["absolute", "roi_depth"]
+TzKind = Literal["absolute", "roi_depth", "box_scale"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class ModelConfig:
     head_width: int = 512
     freeze_encoder: bool = False
     rotation: RotationKind = "egocentric"  # the paper's; "allocentric": relative to the viewing ray
-    tz: TzKind = "absolute"  # the paper's; "roi_depth": a correction of the depth decoder in the ROI
+    tz: TzKind = "absolute"  # the paper's; "roi_depth": from the depth decoder; "box_scale": from the box size
 
     def __post_init__(self) -> None:
         if self.temporal not in ("none", "rnn", "convgru"):
@@ -41,8 +41,8 @@ class ModelConfig:
             raise ValueError(f"encoder_norm must be none or batch, got {self.encoder_norm!r}")
         if self.rotation not in ("egocentric", "allocentric"):
             raise ValueError(f"rotation must be egocentric or allocentric, got {self.rotation!r}")
-        if self.tz not in ("absolute", "roi_depth"):
-            raise ValueError(f"tz must be absolute or roi_depth, got {self.tz!r}")
+        if self.tz not in ("absolute", "roi_depth", "box_scale"):
+            raise ValueError(f"tz must be absolute, roi_depth or box_scale, got {self.tz!r}")
         if self.input_height % 16 or self.input_width % 16:
             raise ValueError(f"input size must be a multiple of 16, got {self.input_width}x{self.input_height}")
         if not 0 < self.width <= 4:
@@ -74,9 +74,9 @@ class ModelConfig:
 #: The paper's network (VGG-16 at 640x480).
 PAPER = ModelConfig()
 #: A CPU-sized variant: quarter-width VGG at 320x240, narrower temporal block and heads, and the
-#: BatchNorm encoder, allocentric rotation and ROI-depth Tz that train in far fewer steps (README, "Training").
+#: BatchNorm encoder, allocentric rotation and box-scale Tz that train in far fewer steps (README, "Training").
 CPU = ModelConfig(
     input_height=240, input_width=320, width=0.25, embed_channels=32, decoder_channels=32,
     memory_channels=64, fused_channels=128, head_width=256, encoder_norm="batch",
-    rotation="allocentric", tz="roi_depth",
+    rotation="allocentric", tz="box_scale",
 )

@@ -11,7 +11,9 @@ Two choices are configurable (``ModelConfig``), each with the paper's form as th
   image (as 3D-RCNN, CDPN and GDR-Net do);
 - ``tz``: ``absolute`` gives Tz = softplus(raw) (the paper); ``roi_depth`` gives
   Tz = d_roi · exp(raw), anchored at the depth decoder's estimate inside the ROI (the median of
-  the central cells), so that the head learns a small correction instead of an absolute depth.
+  the central cells); ``box_scale`` gives Tz = exp(raw) · f · s0 / sqrt(w h), the pinhole relation
+  between a known object's size and its box (scale-invariant depth, as CDPN and GDR-Net), so that
+  the class-specific head learns each object's apparent size instead of an absolute depth.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from torch.nn import functional as F
 from videopose_ros.geometry import quat_multiply, ray_rotation, translation_from_center
 
 SOFTPLUS_ONE_METRE = 0.5413  # softplus(0.5413) = 1.0
+BOX_SCALE_SIZE = 0.1  # metres: the object size s0 that box_scale starts from
 
 
 @dataclass
@@ -84,14 +87,17 @@ class PoseHeads(nn.Module):
         hidden_r = torch.relu(self.rot_hidden(flat))
         offset = _select(self.trans_xy(hidden_t), class_ids, 2)
         raw_z = _select(self.trans_z(hidden_t), class_ids, 1)[:, 0]
+        size = boxes[:, 2:] - boxes[:, :2]
         if self.tz_mode == "absolute":
             tz = F.softplus(raw_z)
+        elif self.tz_mode == "box_scale":
+            focal = torch.sqrt(K[:, 0, 0] * K[:, 1, 1])
+            tz = torch.exp(raw_z.clamp(-4.0, 4.0)) * focal * BOX_SCALE_SIZE / size.clamp(min=1.0).prod(-1).sqrt()
         else:
             if reference_depth is None:
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
             tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
         quaternion = _select(self.rot_out(hidden_r), class_ids, 4)
-        size = boxes[:, 2:] - boxes[:, :2]
         center = 0.5 * (boxes[:, :2] + boxes[:, 2:]) + offset * size
         if self.rotation == "allocentric":
             quaternion = quat_multiply(ray_rotation(center.detach(), K), quaternion)

@@ -1,0 +1,202 @@
+"""``videopose replay --live``: the bag played over DDS into a ``pose_node`` process, its outputs
+collected and scored like the offline replay, optionally recorded with the input images into an
+MCAP bag for Foxglove."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bags import topics
+from bags.player import play
+from bags.reader import BagError, gt_class_boxes, read_frames
+from bags.replay import models_root
+from msg_adapters.detections import detection3d_array_to_poses
+from msg_adapters.types import stamp_ns
+from videopose_ros.data.ycb_video import load_model_points
+from videopose_ros.engine import ObjectPose
+from videopose_ros.evaluate import EvalResult, GroundTruth, LabelIoU, score_frame
+from videopose_ros.geometry import matrix_to_quat, project
+from videopose_ros.metrics import ResultsTable
+
+NODE = "pose_node"
+RECORDED = {  # topic -> type of what --record keeps
+    topics.COLOR: "sensor_msgs/msg/Image",
+    topics.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
+    topics.GT_MARKERS: "visualization_msgs/msg/MarkerArray",
+    f"/{NODE}/detections": "vision_msgs/msg/Detection3DArray",
+    f"/{NODE}/markers": "visualization_msgs/msg/MarkerArray",
+    "/tf": "tf2_msgs/msg/TFMessage",
+}
+
+
+@dataclass
+class LiveRun:
+    outputs: dict[int, list] = field(default_factory=dict)  # image stamp -> LabelledPose list
+    received_at: dict[int, float] = field(default_factory=dict)  # stamp -> wall time of the output
+    recorded: list[tuple[str, int, bytes]] = field(default_factory=list)
+    diagnostics: dict[str, str] = field(default_factory=dict)
+
+
+def start_node(checkpoint: str | Path | None, boxes: str, log: Path, extra: Sequence[str] = ()) -> subprocess.Popen:
+    """``pose_node`` in its own process, its inputs remapped to the bag's topics."""
+    command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args",
+               "-r", f"image:={topics.COLOR}", "-r", f"camera_info:={topics.CAMERA_INFO}", "-r", f"odom:={topics.ODOM}",
+               "-p", "input_qos:=reliable", "-p", f"use_detections:={'true' if boxes == 'gt' else 'false'}", *extra]
+    if boxes == "gt":
+        command += ["-r", f"detections:={topics.GT_BOXES}"]
+    if checkpoint:
+        command += ["-p", f"checkpoint:={Path(checkpoint).resolve()}"]
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env={**os.environ,
+                                                                                          "PYTHONUNBUFFERED": "1"})
+
+
+def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
+             record: bool = False, log: Path | None = None, startup_s: float = 60.0) -> LiveRun:
+    """Play ``bag`` into a fresh node and collect what it publishes."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    from vision_msgs.msg import Detection3DArray, LabelInfo
+
+    log = log or Path(os.devnull)
+    node_proc = start_node(checkpoint, boxes, log)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("videopose_live_replay", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    run = LiveRun()
+    ready = threading.Event()
+    stop = threading.Event()
+
+    def on_detections(raw: bytes) -> None:
+        msg = deserialize_message(raw, Detection3DArray)
+        stamp = stamp_ns(msg.header)
+        run.outputs[stamp] = detection3d_array_to_poses(msg)
+        run.received_at[stamp] = time.monotonic()
+        if record:
+            run.recorded.append((f"/{NODE}/detections", stamp, raw))
+
+    def keep(topic: str, cls: type):
+        def callback(raw: bytes) -> None:
+            msg = deserialize_message(raw, cls)
+            headers = [msg.header] if hasattr(msg, "header") else [
+                m.header for m in getattr(msg, "markers", getattr(msg, "transforms", []))]
+            if headers:
+                run.recorded.append((topic, stamp_ns(headers[0]), raw))
+        return callback
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+
+    reliable = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(Detection3DArray, f"/{NODE}/detections", on_detections, reliable, raw=True)
+    node.create_subscription(LabelInfo, f"/{NODE}/label_info", lambda _: ready.set(), latched)
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: run.diagnostics.update(
+        {kv.key: kv.value for s in m.status if NODE in s.name for kv in s.values}), 10)
+    if record:
+        from importlib import import_module
+
+        for topic, msgtype in RECORDED.items():
+            if topic == f"/{NODE}/detections":
+                continue
+            package, kind, name = msgtype.split("/")
+            cls = getattr(import_module(f"{package}.{kind}"), name)
+            node.create_subscription(cls, topic, keep(topic, cls), reliable, raw=True)
+    spinner = threading.Thread(target=spin, daemon=True)
+    spinner.start()
+    try:
+        deadline = time.monotonic() + startup_s
+        while not ready.is_set():
+            if node_proc.poll() is not None or time.monotonic() > deadline:
+                raise BagError(f"pose_node did not start (see {log})")
+            time.sleep(0.1)
+        player = rclpy.create_node("videopose_live_player", context=context)
+        play(bag, player, rate=rate)
+        expected = sum(1 for _ in read_frames(bag))
+        quiet_until = time.monotonic() + 5.0
+        while len(run.outputs) < expected and time.monotonic() < quiet_until:
+            time.sleep(0.1)  # the last frames are still in inference
+        time.sleep(1.2)  # one more diagnostics period
+        player.destroy_node()
+    finally:
+        stop.set()
+        spinner.join(timeout=5)
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        node_proc.terminate()
+        node_proc.wait(timeout=20)
+    return run
+
+
+def _as_object_poses(labelled: list, truth: GroundTruth, K: np.ndarray, classes: list[str]) -> list[ObjectPose]:
+    """Node outputs as engine poses; each takes the box of the ground-truth object of its class
+    nearest to its projected centre (outputs carry no 2D box), so that scoring pairs them."""
+    index = {name: i + 1 for i, name in enumerate(classes)}
+    out = []
+    for track, item in enumerate(labelled):
+        class_id = index.get(item.class_name)
+        if class_id is None:
+            continue
+        same = np.flatnonzero(truth.class_ids == class_id)
+        if len(same) == 0:
+            box = np.array([0.0, 0.0, 0.0, 0.0])
+        else:
+            centre = project(item.matrix[:3, 3][None], K)[0]
+            mids = 0.5 * (truth.boxes[same, :2] + truth.boxes[same, 2:])
+            box = truth.boxes[same[int(np.argmin(np.linalg.norm(mids - centre, axis=1)))]]
+        R = item.matrix[:3, :3]
+        out.append(ObjectPose(class_id, item.class_name, track, R, matrix_to_quat(R), item.matrix[:3, 3], box,
+                              item.score))
+    return out
+
+
+def score_live(bag: str | Path, run: LiveRun, classes: list[str], models: str | Path | None = None) -> dict:
+    """The table of the node's outputs against the bag's ground truth; a frame the node gave no
+    output for (skipped) counts every object as a miss."""
+    root = models_root([bag], models)
+    points = {name: load_model_points(root, name) for name in classes}
+    result = EvalResult(ResultsTable(classes), LabelIoU(), boxes="live")
+    missing = 0
+    for frame in read_frames(bag):
+        truth = GroundTruth(*gt_class_boxes(frame, classes))
+        labelled = run.outputs.get(frame.stamp_ns)
+        if labelled is None:
+            missing += 1
+        estimates = _as_object_poses(labelled or [], truth, frame.frame.K, classes)
+        score_frame(result, truth, estimates, None, None, classes, points)
+        result.frames_run += 1
+    report = result.to_dict()
+    report.pop("label_mIoU")
+    report["frames_without_output"] = missing
+    report["node"] = dict(run.diagnostics)
+    return report
+
+
+def write_recording(path: str | Path, bag: str | Path, run: LiveRun) -> Path:
+    """The inputs and the node's outputs in one MCAP (rosbag2) for Foxglove."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from msg_adapters.typestore import bag_typestore
+
+    path = Path(path)
+    folder = path.with_suffix("") if path.suffix == ".mcap" else path
+    store = bag_typestore()
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {t: writer.add_connection(t, m, typestore=store) for t, m in RECORDED.items()}
+        for topic, stamp, raw in sorted(run.recorded, key=lambda r: r[1]):
+            writer.write(connections[topic], stamp, raw)
+    return folder
