@@ -43,6 +43,7 @@ class LiveRun:
     outputs: dict[int, list] = field(default_factory=dict)  # image stamp -> LabelledPose list
     received_at: dict[int, float] = field(default_factory=dict)  # stamp -> wall time of the output
     recorded: list[tuple[str, int, bytes]] = field(default_factory=list)
+    published_at: dict[int, float] = field(default_factory=dict)  # image stamp -> wall time it was played
     diagnostics: dict[str, str] = field(default_factory=dict)
 
 
@@ -125,7 +126,11 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
                 raise BagError(f"pose_node did not start (see {log})")
             time.sleep(0.1)
         player = rclpy.create_node("videopose_live_player", context=context)
-        play(bag, player, rate=rate)
+        def on_publish(topic: str, timestamp: int) -> None:
+            if topic == topics.COLOR:
+                run.published_at[timestamp] = time.monotonic()
+
+        play(bag, player, rate=rate, on_publish=on_publish)
         expected = sum(1 for _ in read_frames(bag))
         quiet_until = time.monotonic() + 5.0
         while len(run.outputs) < expected and time.monotonic() < quiet_until:
@@ -140,6 +145,18 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
         node_proc.terminate()
         node_proc.wait(timeout=20)
     return run
+
+
+def latency_summary(run: LiveRun) -> dict[str, float]:
+    """Image publication -> pose reception (ms, median and p95) and the output rate (frames/s)."""
+    stamps = sorted(s for s in run.outputs if s in run.published_at)
+    if not stamps:
+        return {"outputs": 0}
+    latency = np.array([run.received_at[s] - run.published_at[s] for s in stamps]) * 1000.0
+    span = run.received_at[stamps[-1]] - run.received_at[stamps[0]]
+    return {"outputs": len(stamps), "latency_median_ms": float(np.median(latency)),
+            "latency_p95_ms": float(np.percentile(latency, 95)),
+            "output_frames_per_s": (len(stamps) - 1) / span if span > 0 else 0.0}
 
 
 def _as_object_poses(labelled: list, truth: GroundTruth, K: np.ndarray, classes: list[str]) -> list[ObjectPose]:

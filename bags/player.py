@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import importlib
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from bags.reader import BagError, bag_path
@@ -22,10 +22,12 @@ def _message_class(msgtype: str) -> type:
 
 
 def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, clock: bool = False,
-         topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None) -> int:
+         topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None,
+         on_publish: Callable[[str, int], None] | None = None) -> int:
     """Publish the bag through ``node`` (an rclpy Node); returns the number of messages sent.
 
-    ``stop`` is an optional ``threading.Event`` that ends playback early."""
+    ``stop`` is an optional ``threading.Event`` that ends playback early; ``on_publish(topic,
+    bag_time_ns)`` is called right after each message goes out (for latency measurements)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
@@ -60,6 +62,8 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                         message.clock.sec, message.clock.nanosec = divmod(timestamp, 1_000_000_000)
                         clock_pub.publish(message)
                     publishers[connection.topic].publish(bytes(raw))
+                    if on_publish is not None:
+                        on_publish(connection.topic, timestamp)
                     sent += 1
                 if not loop:
                     return sent

@@ -36,6 +36,16 @@ def _preview(args: argparse.Namespace) -> None:
 
 
 def _bench(args: argparse.Namespace) -> None:
+    if args.node:
+        import json
+
+        from bags.bench import bench_node
+
+        text = json.dumps({"node": bench_node(args.node, args.checkpoint, rate=args.rate)}, indent=2)
+        print(text)
+        if args.out:
+            Path(args.out).write_text(text + "\n")
+        return
     if args.convert:
         import json
 
@@ -211,7 +221,12 @@ def _replay_live(args: argparse.Namespace) -> dict:
     run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log)
     report = score_live(args.bags[0], run, classes, args.models)
     if args.record:
-        print(f"wrote {write_recording(args.record, args.bags[0], run)}")
+        recording = write_recording(args.record, args.bags[0], run)
+        print(f"wrote {recording}")
+        if args.gif:
+            from bags.animate import write_gif
+
+            print(f"wrote {write_gif(args.bags[0], recording, args.gif)}")
     return report
 
 
@@ -324,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--live", action="store_true", help="play the bag over DDS into a pose_node process instead")
     replay.add_argument("--rate", type=float, default=1.0, help="--live playback speed factor (default 1)")
     replay.add_argument("--record", help="--live: write inputs and node outputs to this MCAP bag (Foxglove)")
+    replay.add_argument("--gif", help="--live --record: also draw the run (estimates and ground truth) as a GIF")
     replay.add_argument("--node-log", default=os.devnull, help="--live: file for the node's log")
     replay.set_defaults(run=_replay)
 
@@ -345,6 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     bench.add_argument("--out", default=None, help="also write the JSON to this file")
+    bench.add_argument("--node", metavar="BAG", help="instead: pose_node end to end on BAG (played at its rate) "
+                       "against the bare engine on the same frames (JSON)")
+    bench.add_argument("--checkpoint", help="--node: model checkpoint (default: the shipped temporal model)")
+    bench.add_argument("--rate", type=float, default=1.0, help="--node: playback speed factor (default 1)")
     bench.add_argument("--convert", metavar="ROOT", help="instead: time converting the first sequence of ROOT to a "
                        "bag against reading its files (JSON)")
     bench.set_defaults(run=_bench)
