@@ -1,0 +1,104 @@
+"""The bag player and live replay over DDS: recorded timing, /clock, and a live table that agrees
+with the offline replay of the same bag."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from rosbags.highlevel import AnyReader
+
+from bags import topics
+from bags.convert import convert_sequence
+from bags.live import latency_summary, run_live, score_live, write_recording
+from bags.player import play
+from bags.reader import read_frames
+from bags.replay import replay
+from msg_adapters.typestore import bag_typestore
+from videopose_ros.data.ycb_video import load_classes
+from videopose_ros.engine import PoseEstimator
+from videopose_ros.model import ModelConfig, VideoPose
+from videopose_ros.model.checkpoint import save_checkpoint
+
+TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
+                   memory_channels=8, fused_channels=16, head_width=32)
+
+
+@pytest.fixture()
+def domain(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ROS_DOMAIN_ID", "74")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+@pytest.fixture(scope="module")
+def bag(synthetic_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return convert_sequence(synthetic_root, "0001", tmp_path_factory.mktemp("livebags"))
+
+
+def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain: None) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Image
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        listener = rclpy.create_node("player_listener", context=context)
+        arrivals: list[tuple[float, int]] = []
+        clocks: list[int] = []
+        listener.create_subscription(Image, topics.COLOR, lambda m: arrivals.append(
+            (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 50)
+        listener.create_subscription(Clock, "/clock",
+                                     lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 500)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(listener)
+        stop = threading.Event()
+
+        def spin() -> None:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.02)
+
+        spinner = threading.Thread(target=spin)
+        spinner.start()
+        player = rclpy.create_node("player", context=context)
+        sent = play(bag, player, rate=0.5, clock=True)
+        time.sleep(0.5)
+        stop.set()
+        spinner.join()
+    finally:
+        rclpy.shutdown(context=context)
+    frames = list(read_frames(bag))
+    assert sent == len(frames) * len(topics.TYPES)
+    assert [s for _, s in arrivals] == [f.stamp_ns for f in frames]
+    gaps = np.diff([t for t, _ in arrivals])
+    np.testing.assert_allclose(gaps, (1 / 30) / 0.5, atol=0.03)  # recorded 30 Hz, played at half speed
+    assert set(clocks) == {f.stamp_ns for f in frames}
+
+
+@pytest.mark.slow
+def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path, tmp_path: Path, domain: None) -> None:
+    torch.manual_seed(0)
+    model = VideoPose(TINY)
+    torch.nn.init.normal_(model.heads.rot_out.weight, std=0.3)
+    checkpoint = tmp_path / "tiny.pt"
+    classes = load_classes(synthetic_root)
+    save_checkpoint(checkpoint, model, classes)
+    run = run_live(bag, checkpoint, boxes="gt", rate=0.2, record=True, log=tmp_path / "node.log")
+    live = score_live(bag, run, classes)
+    offline = replay([bag], PoseEstimator.from_checkpoint(checkpoint), boxes="gt", progress=False)
+    assert live["frames_without_output"] == 0, (tmp_path / "node.log").read_text()
+    for column in ("ADD", "ADD-S", "ADD(-S)", "<2cm", "count"):
+        assert live["ALL"][column] == pytest.approx(offline["ALL"][column], abs=1e-3), column
+    summary = latency_summary(run)
+    assert summary["outputs"] == len(list(read_frames(bag))) and summary["latency_median_ms"] > 0
+    recording = write_recording(tmp_path / "run.mcap", bag, run)
+    with AnyReader([recording], default_typestore=bag_typestore()) as reader:
+        recorded = {c.topic for c in reader.connections}
+    assert {topics.COLOR, "/pose_node/detections", "/tf"} <= recorded
+    assert os.path.getsize(next(recording.glob("*.mcap"))) > 10_000
