@@ -49,6 +49,20 @@ def test_colcon_build_installs_executables_under_lib_package(tmp_path: Path) -> 
     out = subprocess.run([sys.executable, str(prefix / "lib" / "videopose_ros" / "videopose"), "--help"],
                          env={**env, "PYTHONPATH": str(site)}, capture_output=True, text=True, check=True)
     assert "synth" in out.stdout
+    # `ros2 run videopose_ros pose_node` looks the package up in the ament index, then runs
+    # <prefix>/lib/videopose_ros/pose_node: do the same, with the parameters file it installs
+    venv = Path(sys.executable).parent.parent
+    index_env = {**env, "AMENT_PREFIX_PATH": f"{prefix}{os.pathsep}{venv}", "PYTHONPATH": str(site),
+                 "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "75"}
+    lookup = ("from ament_index_python.packages import get_package_prefix; "
+              "print(get_package_prefix('videopose_ros'))")
+    found = subprocess.run([sys.executable, "-c", lookup], env=index_env, capture_output=True, text=True, check=True)
+    node = Path(found.stdout.strip()) / "lib" / "videopose_ros" / "pose_node"
+    params = prefix / "share" / "videopose_ros" / "config" / "pose_node.yaml"
+    assert params.is_file()
+    run = subprocess.run([sys.executable, str(node), "--ros-args", "--params-file", str(params), "-p",
+                          "input_qos:=fastest"], env=index_env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "input_qos must be sensor_data or reliable" in run.stderr, run.stderr
 
 
 def test_videopose_console_script_is_on_the_venv_path() -> None:

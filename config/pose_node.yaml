@@ -1,0 +1,16 @@
+# Parameters of pose_node:  ros2 run videopose_ros pose_node --ros-args --params-file pose_node.yaml
+# (the node's name is pose_node; under a namespace, write /<ns>/pose_node or the /** wildcard).
+/**:
+  ros__parameters:
+    checkpoint: ""             # empty: the shipped temporal model (videopose_ros/weights)
+    device: cpu                # cpu or cuda
+    classes: [""]              # class names to report; [""] = all
+    min_score: 0.0             # objects scoring less are not reported
+    sync_tolerance_s: 0.01     # largest image / camera_info / detections stamp difference paired
+    max_gap_s: 1.0             # a longer gap between frames resets the memory
+    odom_extrinsic: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # odom child frame <- camera optical: x y z qx qy qz qw
+    input_qos: sensor_data     # sensor_data (best effort) or reliable
+    use_detections: false      # ROIs from the detections topic (vision_msgs/Detection2DArray) instead of the label head
+    per_class_topics: true     # ~/pose_<class_name> (geometry_msgs/PoseStamped)
+    publish_tf: true           # camera optical frame -> <class_name>_<track id> on /tf
+    publish_overlay: true      # ~/overlay while someone subscribes
