@@ -28,6 +28,8 @@ from videopose_ros.geometry import quat_multiply, ray_rotation, translation_from
 
 SOFTPLUS_ONE_METRE = 0.5413  # softplus(0.5413) = 1.0
 BOX_SCALE_SIZE = 0.1  # metres: the object size s0 that box_scale starts from
+BOX_SCALE_MIN_SIDE = 16.0  # pixels: smaller boxes (nearly hidden objects) count as this big
+TZ_RANGE = (0.05, 5.0)  # metres: box_scale depths are kept inside (a guard against degenerate boxes)
 
 
 @dataclass
@@ -92,7 +94,8 @@ class PoseHeads(nn.Module):
             tz = F.softplus(raw_z)
         elif self.tz_mode == "box_scale":
             focal = torch.sqrt(K[:, 0, 0] * K[:, 1, 1])
-            tz = torch.exp(raw_z.clamp(-4.0, 4.0)) * focal * BOX_SCALE_SIZE / size.clamp(min=1.0).prod(-1).sqrt()
+            side = size.prod(-1).clamp(min=BOX_SCALE_MIN_SIDE**2).sqrt()  # a sliver of a box says little
+            tz = (torch.exp(raw_z.clamp(-4.0, 4.0)) * focal * BOX_SCALE_SIZE / side).clamp(TZ_RANGE[0], TZ_RANGE[1])
         else:
             if reference_depth is None:
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
