@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -137,3 +138,31 @@ def test_frozen_encoder_does_not_train() -> None:
     (out.translation.sum() + out.depth.mean()).backward()
     assert all(p.grad is None for p in model.encoder.parameters())
     assert model.depth_decoder.conv1.weight.grad is not None
+
+
+def test_box_scale_depth_follows_the_pinhole_size_relation() -> None:
+    from videopose_ros.model.heads import BOX_SCALE_SIZE, PoseHeads
+
+    heads = PoseHeads(8, 4, 3, tz="box_scale")
+    torch.nn.init.zeros_(heads.trans_z.weight)
+    K = torch.tensor([[[500.0, 0, 160], [0, 500.0, 120], [0, 0, 1]]]).expand(3, 3, 3)
+    # an object of size s0 seen at 0.5 m and 1.25 m spans f s0 / Z pixels; a sliver is clamped
+    side = torch.tensor([500.0 * BOX_SCALE_SIZE / 0.5, 500.0 * BOX_SCALE_SIZE / 1.25, 2.0])
+    boxes = torch.stack([100 - side / 2, 100 - side / 2, 100 + side / 2, 100 + side / 2], dim=1)
+    out = heads(torch.randn(3, 8), torch.tensor([1, 2, 3]), boxes, K)
+    torch.testing.assert_close(out.tz[:2], torch.tensor([0.5, 1.25]))
+    torch.testing.assert_close(out.tz[2], torch.tensor(500.0 * BOX_SCALE_SIZE / 16.0))
+
+
+def test_allocentric_rotation_is_egocentric_on_the_optical_axis_and_turns_with_the_ray() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from videopose_ros.geometry import quat_to_matrix, ray_rotation
+
+    K = torch.tensor([[500.0, 0, 160], [0, 500.0, 120], [0, 0, 1]], dtype=torch.float64)
+    q = ray_rotation(torch.tensor([[160.0, 120.0], [660.0, 120.0]], dtype=torch.float64), K)
+    torch.testing.assert_close(q[0], torch.tensor([1.0, 0, 0, 0], dtype=torch.float64))
+    R = quat_to_matrix(q[1]).numpy()
+    ray = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)  # 500 px right of the centre at f = 500: 45 degrees
+    np.testing.assert_allclose(R @ [0, 0, 1], ray, atol=1e-12)
+    np.testing.assert_allclose(Rotation.from_matrix(R).magnitude(), np.pi / 4, atol=1e-12)
