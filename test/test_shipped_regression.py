@@ -1,0 +1,61 @@
+"""Regression of the shipped temporal checkpoint: a fixed synthetic sequence, evaluated directly
+and through convert -> replay, gives the committed baselines (within ``TOLERANCE``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bags.convert import convert_sequence
+from bags.replay import regressions, replay
+from test.shipped_fixture import EVAL_BASELINE, REGRESSION_DATA, REPLAY_BASELINE, SPLIT, TOLERANCE
+from videopose_ros.data.synthetic import generate_dataset
+from videopose_ros.data.ycb_video import read_image_set
+from videopose_ros.engine import PoseEstimator
+from videopose_ros.evaluate import evaluate_dataset
+from videopose_ros.model.checkpoint import load_checkpoint
+from videopose_ros.weights import SINGLE_FRAME, TEMPORAL, WEIGHTS_DIR
+
+COLUMNS = ("ADD", "ADD-S", "ADD(-S)", "<2cm")
+
+
+@pytest.fixture(scope="module")
+def regression_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("regression") / "ycb"
+    generate_dataset(root, REGRESSION_DATA, progress=False, workers=1)
+    return root
+
+
+def _close(now: dict, base: dict) -> None:
+    assert now["count"] == base["count"]
+    for column in COLUMNS:
+        assert now[column] == pytest.approx(base[column], abs=TOLERANCE), column
+
+
+def test_both_checkpoints_ship_small_and_load() -> None:
+    for name in (TEMPORAL, SINGLE_FRAME):
+        path = WEIGHTS_DIR / name
+        assert path.stat().st_size < 20e6, name
+        model, classes, _ = load_checkpoint(path)
+        assert len(classes) == 21 and model.temporal.has_memory == (name == TEMPORAL)
+    assert "single" in SINGLE_FRAME and "single" not in TEMPORAL
+
+
+def test_eval_of_the_shipped_model_matches_its_baseline(regression_root: Path) -> None:
+    model, classes, _ = load_checkpoint()  # the default: the shipped temporal model
+    table = evaluate_dataset(model, classes, regression_root, split=SPLIT, progress=False).to_dict()
+    baseline = json.loads(EVAL_BASELINE.read_text())
+    _close(table["ALL"], baseline["ALL"])
+
+
+def test_convert_and_replay_match_the_baseline_and_eval(regression_root: Path, tmp_path: Path) -> None:
+    sequence = read_image_set(regression_root, SPLIT)[0].split("/")[0]
+    bag = convert_sequence(regression_root, sequence, tmp_path)
+    report = replay([bag], PoseEstimator.from_checkpoint(), progress=False)
+    baseline = json.loads(REPLAY_BASELINE.read_text())
+    _close(report["ALL"], baseline["ALL"])
+    assert regressions(report, baseline, TOLERANCE) == []
+    evaluated = json.loads(EVAL_BASELINE.read_text())
+    _close(report["ALL"], evaluated["ALL"])  # replay of the converted sequence = eval of the sequence
