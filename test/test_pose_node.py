@@ -74,7 +74,7 @@ class Harness:
         return False
 
     def send(self, index: int, stamp_ns: int, encoding: str = "rgb8", info: bool = True, odom_nan: bool = False,
-             info_size: tuple[int, int] | None = None, extra_class: str | None = None) -> None:
+             info_size: tuple[int, int] | None = None, extra_class: str | None = None, odom: bool = True) -> None:
         from msg_adapters.detections import boxes_to_detection2d_array
         from msg_adapters.sensors import camera_pose_to_odometry, model_to_camera_info, rgb_to_image
         from msg_adapters.types import header
@@ -85,10 +85,12 @@ class Harness:
         if info:
             w, hh = info_size or (width, height)
             self.pub_info.publish(model_to_camera_info(self.types, frame.K, w, hh, h))
-        odom = camera_pose_to_odometry(self.types, frame.camera_pose, header(self.types, stamp_ns, "world"), "cam")
-        if odom_nan:
-            odom.pose.pose.position.x = float("nan")
-        self.pub_odom.publish(odom)
+        if odom:
+            message = camera_pose_to_odometry(self.types, frame.camera_pose, header(self.types, stamp_ns, "world"),
+                                              "cam")
+            if odom_nan:
+                message.pose.pose.position.x = float("nan")
+            self.pub_odom.publish(message)
         if self.use_detections:
             names = [self.classes[c - 1] for c in frame.class_ids]
             boxes = frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])
@@ -105,6 +107,9 @@ class Harness:
         return [m for m in self.got["detections"] if m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == stamp_ns]
 
     def diagnostics(self) -> dict[str, str]:
+        """The node's latest diagnostics values (zeros before the first arrives)."""
+        if not self.got["diagnostics"]:
+            return {"without_odometry": "0", "memory_resets": "0", "skipped": "0"}
         last = self.got["diagnostics"][-1].status[0]
         return {kv.key: kv.value for kv in last.values}
 
@@ -158,6 +163,7 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         stamp = 5 * second
         h.spin_until(lambda: h.node.count_subscribers(f"{NS}/image") > 0 and
                      h.node.count_subscribers(f"{NS}/detections") > 0)
+        h.send(0, 1 * second, info=False)  # no camera_info yet: held, then given up, never published
         h.send(0, stamp)
         assert h.spin_until(lambda: bool(h.outputs_at(stamp)))
         out = h.outputs_at(stamp)[0]
@@ -174,12 +180,19 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         good = stamp + 4 * second // 30
         h.send(4 % len(h.frames), good)
         assert h.spin_until(lambda: bool(h.outputs_at(good)))
+        # odometry stops: frames are still published, the warp falls back to identity motion
+        h.spin_until(lambda: bool(h.got["diagnostics"]), timeout=5)
+        before = int(h.diagnostics()["without_odometry"])
+        quiet = [stamp + (5 + i) * second // 30 for i in range(3)]
+        for i, s in enumerate(quiet):
+            h.send(i, s, odom=False)
+            assert h.spin_until(lambda s=s: bool(h.outputs_at(s)))
+        assert h.spin_until(lambda: int(h.diagnostics()["without_odometry"]) >= before + 3, timeout=5)
         # the stamp jumps back (a bag loop): memory resets, outputs continue
         back = 2 * second
         h.send(0, back)
         assert h.spin_until(lambda: bool(h.outputs_at(back)))
-        assert h.spin_until(lambda: bool(h.got["diagnostics"]) and int(h.diagnostics()["memory_resets"]) >= 1,
-                            timeout=5)
+        assert h.spin_until(lambda: int(h.diagnostics()["memory_resets"]) >= 1, timeout=5)
         # a burst faster than inference: frames are skipped, none queue up, the newest is processed
         burst = [10 * second + i * 1_000_000 for i in range(30)]
         for i, s in enumerate(burst):
@@ -198,8 +211,10 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         after = 20 * second
         h.send(0, after)
         assert h.spin_until(lambda: bool(h.outputs_at(after)))
+        assert not h.outputs_at(1 * second)
 
     log = _run(checkpoint, synthetic_root, tmp_path, True, body)
+    assert "image at 1.000 s skipped: no camera_info" in log or "no camera_info" in log
     assert "unsupported image encoding 'yuv422'" in log
     assert "unknown class '999_unicorn'" in log
     assert "camera_info says 640x480" in log
