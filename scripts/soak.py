@@ -1,0 +1,104 @@
+"""Soak benchmark of pose_node (not a CI test): a bag looped over DDS at its recorded rate for
+``--minutes``, with the node's resident memory sampled and its outputs counted; prints JSON.
+
+    .venv/bin/python scripts/soak.py BAG --minutes 10 [--checkpoint CKPT] [--out soak.json]
+
+Every image the node received must be accounted for: published, skipped (a newer frame took its
+place) or rejected; resident memory growth is measured after a one-minute warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bags.live import start_node
+from bags.player import play
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bag")
+    parser.add_argument("--minutes", type=float, default=10.0)
+    parser.add_argument("--checkpoint", default=None)
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from vision_msgs.msg import Detection3DArray
+
+    log = Path(args.out or "soak").with_suffix(".node.log")
+    node_proc = start_node(args.checkpoint, "gt", log)
+    rclpy.init()
+    node = rclpy.create_node("videopose_soak")
+    outputs = {"count": 0}
+    diagnostics: dict[str, str] = {}
+    node.create_subscription(Detection3DArray, "/pose_node/detections",
+                             lambda _: outputs.__setitem__("count", outputs["count"] + 1),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.update(
+        {kv.key: kv.value for s in m.status if "pose_node" in s.name for kv in s.values}), 10)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+
+    threading.Thread(target=spin, daemon=True).start()
+    time.sleep(8.0)  # the node loads its model
+    player = rclpy.create_node("videopose_soak_player")
+    playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop), daemon=True)
+    start = time.monotonic()
+    playing.start()
+    samples = []
+    while time.monotonic() - start < args.minutes * 60:
+        samples.append((time.monotonic() - start, rss_mb(node_proc.pid)))
+        time.sleep(10.0)
+    time.sleep(3.0)
+    stop.set()
+    time.sleep(2.0)  # the last outputs and diagnostics arrive
+    final = dict(diagnostics)
+    node_proc.terminate()
+    node_proc.wait(timeout=30)
+    warm = [mb for t, mb in samples if t >= 60.0] or [mb for _, mb in samples]
+    received, processed = int(final.get("received", 0)), int(final.get("processed", 0))
+    skipped, rejected = int(final.get("skipped", 0)), int(final.get("rejected", 0))
+    report = {
+        "bag": args.bag, "minutes": args.minutes, "cpu_count": os.cpu_count(),
+        "rss_mb_after_warmup": round(warm[0], 1), "rss_mb_end": round(warm[-1], 1),
+        "rss_growth_mb": round(warm[-1] - warm[0], 1), "rss_max_mb": round(max(mb for _, mb in samples), 1),
+        "images_received": received, "processed": processed, "skipped": skipped, "rejected": rejected,
+        "outputs_received": outputs["count"], "unaccounted": received - processed - skipped - rejected,
+        "output_rate_hz": round(outputs["count"] / (args.minutes * 60), 2),
+        "samples": [(round(t), round(mb, 1)) for t, mb in samples],
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    node.destroy_node()
+    player.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
