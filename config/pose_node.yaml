@@ -10,6 +10,7 @@
     max_gap_s: 1.0             # a longer gap between frames resets the memory
     odom_extrinsic: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # odom child frame <- camera optical: x y z qx qy qz qw
     input_qos: sensor_data     # sensor_data (best effort) or reliable
+    rectified: false           # rectified images: intrinsics from camera_info P instead of K
     use_detections: false      # ROIs from the detections topic (vision_msgs/Detection2DArray) instead of the label head
     per_class_topics: true     # ~/pose_<class_name> (geometry_msgs/PoseStamped)
     publish_tf: true           # camera optical frame -> <class_name>_<track id> on /tf

@@ -98,6 +98,7 @@ class PoseNode(Node):
         self.detections: deque[tuple[int, list]] = deque(maxlen=30)
         self.sync_tolerance_ns = int(p["sync_tolerance_s"] * 1e9)
         self.use_detections = p["use_detections"]
+        self.rectified = p["rectified"]
 
         qos = qos_profile_sensor_data if p["input_qos"] == "sensor_data" else QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -163,6 +164,8 @@ class PoseNode(Node):
             read_only=True))
         self.declare_parameter("input_qos", "sensor_data", ParameterDescriptor(
             description="QoS of the inputs: sensor_data (best effort) or reliable", read_only=True))
+        self.declare_parameter("rectified", False, ParameterDescriptor(
+            description="images are rectified: take the intrinsics from camera_info P instead of K", read_only=True))
         self.declare_parameter("use_detections", False, ParameterDescriptor(
             description="take ROIs from the detections topic instead of the label head", read_only=True))
         self.declare_parameter("per_class_topics", True, ParameterDescriptor(
@@ -174,7 +177,7 @@ class PoseNode(Node):
     def _params(self) -> dict:
         p = {name: self.get_parameter(name).value for name in (
             "checkpoint", "device", "classes", "min_score", "sync_tolerance_s", "max_gap_s", "odom_extrinsic",
-            "input_qos", "use_detections", "per_class_topics", "publish_tf", "publish_overlay")}
+            "input_qos", "rectified", "use_detections", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         if p["input_qos"] not in ("sensor_data", "reliable"):
             raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
@@ -207,7 +210,7 @@ class PoseNode(Node):
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         try:
-            self.camera_infos.append((stamp_ns(msg.header), camera_info_to_model(msg)))
+            self.camera_infos.append((stamp_ns(msg.header), camera_info_to_model(msg, self.rectified)))
         except MessageError as exc:
             self._warn("camera_info", f"camera_info rejected: {exc}")
             return
