@@ -56,3 +56,5 @@ schedule:
   log_every: 1
   seed: 0
   threads: null
+  init_from: null
+  size_prior: true

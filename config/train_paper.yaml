@@ -55,3 +55,5 @@ schedule:
   log_every: 10
   seed: 0
   threads: null
+  init_from: null
+  size_prior: false

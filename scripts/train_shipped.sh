@@ -13,7 +13,8 @@ videopose synth $data/val --sequences 5 --frames 40 --seed 2 --width 320 --heigh
 videopose synth $data/test --sequences 10 --frames 60 --seed 3 --width 320 --height 240
 # stage 1: single-frame, 2 threads; the paper's loss for 550 steps, then with the translation term
 videopose train --config config/train_cpu.yaml --out $runs/stage1_single_run model.temporal=none \
-  model.tz=roi_depth loss.translation=0 schedule.keep_every=500 schedule.max_steps=550
+  model.tz=roi_depth loss.translation=0 schedule.size_prior=false schedule.keep_every=500 \
+  schedule.max_steps=550
 videopose train --resume $runs/stage1_single_run/last.pt --out $runs/stage1_single_run loss.translation=1.0 \
   schedule.max_steps=674
 videopose strip $runs/stage1_single_run/last.pt $runs/stage1_single.pt

@@ -44,6 +44,7 @@ class ScheduleConfig:
     seed: int = 0
     threads: int | None = None  # torch threads of the training process (None: cores / processes)
     init_from: str | None = None  # checkpoint to warm-start from (e.g. the single-frame twin)
+    size_prior: bool = False  # box_scale: start the Tz layer at the training data's apparent sizes
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from videopose_ros.model.checkpoint import (
     save_checkpoint,
     warm_start,
 )
+from videopose_ros.size_prior import apparent_sizes, set_box_scale_prior
 from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
 from videopose_ros.train_config import TrainConfig
 
@@ -198,6 +199,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     run = Progress()
     if state is None and sched.init_from:
         warm_start(model, sched.init_from, classes)
+    if state is None and sched.size_prior:
+        set_box_scale_prior(model, apparent_sizes(config.data.root, config.data.split, classes))
     if state is not None:
         if list(state["classes"]) != classes:
             raise CheckpointError(f"{resume}: trained for other classes than {config.data.root}")
