@@ -128,7 +128,9 @@ def _plot_log(args: argparse.Namespace) -> None:
     for log in args.logs:
         if not Path(log).is_file():
             raise ValueError(f"{log}: no such log file")
-    plot_training_log(args.logs, args.out, labels=args.labels, window=args.window)
+    if args.offsets and len(args.offsets) != len(args.logs):
+        raise ValueError(f"--offsets needs one value per log ({len(args.logs)})")
+    plot_training_log(args.logs, args.out, labels=args.labels, window=args.window, offsets=args.offsets)
     print(f"wrote {args.out}")
 
 
@@ -300,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     plot_log.add_argument("--out", default="curves.png", help="output PNG (default curves.png)")
     plot_log.add_argument("--labels", nargs="*", help="a name per log (default: the run folder names)")
     plot_log.add_argument("--window", type=_positive, default=25, help="moving-average steps (default 25)")
+    plot_log.add_argument("--offsets", nargs="*", type=int, help="steps added to each log's steps (warm starts)")
     plot_log.set_defaults(run=_plot_log)
 
     strip = sub.add_parser("strip", help="write a model-only checkpoint (no optimiser state), e.g. to ship it")

@@ -42,20 +42,22 @@ def _smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Sequence[str] | None = None,
-                      window: int = 25) -> None:
+                      window: int = 25, offsets: Sequence[int] | None = None) -> None:
     """One panel per loss term (moving average over ``window`` steps) and one with the validation
-    AUCs per epoch, for one or several runs (drawn over each other)."""
+    AUCs per epoch, for one or several runs (drawn over each other; ``offsets`` shift each run's
+    steps, e.g. for a run warm-started from another). Terms a run did not log are left out."""
     labels = list(labels) if labels else [Path(p).parent.name or str(p) for p in logs]
+    offsets = list(offsets) if offsets else [0] * len(logs)
     fig, axes = plt.subplots(2, 4, figsize=(17, 7.5))
     panels = [*LOSS_TERMS, "val"]
-    for run, (path, name) in enumerate(zip(logs, labels, strict=True)):
+    for run, (path, name, offset) in enumerate(zip(logs, labels, offsets, strict=True)):
         records = read_log(path)
         steps = [r for r in records if r.get("kind") == "step"]
         vals = [r for r in records if r.get("kind") == "val"]
         colour = f"C{run}"
         for ax, term in zip(axes.flat, LOSS_TERMS, strict=False):
-            x = np.array([r["step"] for r in steps])
-            y = np.array([r[term] for r in steps])
+            x = np.array([r["step"] + offset for r in steps if term in r])
+            y = np.array([r[term] for r in steps if term in r])
             if len(x) == 0:
                 continue
             ys = _smooth(y, window)
@@ -66,7 +68,7 @@ def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Seque
                 ax.set_yscale("log")
         ax = axes.flat[len(LOSS_TERMS)]
         if vals:
-            x = [r["step"] for r in vals]
+            x = [r["step"] + offset for r in vals]
             for key, style in (("ALL ADD-S", "-"), ("ALL ADD", "--")):
                 if key in vals[0]:
                     ax.plot(x, [r[key] for r in vals], style, color=colour, marker="o", ms=3,
