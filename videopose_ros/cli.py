@@ -78,7 +78,8 @@ def _train(args: argparse.Namespace) -> None:
     from videopose_ros.trainer import LAST
 
     train(config, args.out, resume=args.resume, device=args.device, progress=not args.quiet)
-    print(f"wrote {Path(args.out) / LAST}")
+    if int(os.environ.get("RANK", "0")) == 0:  # under torchrun, rank 0 speaks for all
+        print(f"wrote {Path(args.out) / LAST}")
 
 
 def _eval(args: argparse.Namespace) -> None:
