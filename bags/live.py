@@ -130,9 +130,10 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
             if topic == topics.COLOR:
                 run.published_at[timestamp] = time.monotonic()
 
-        play(bag, player, rate=rate, on_publish=on_publish)
+        inputs = [topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
+        play(bag, player, rate=rate, on_publish=on_publish, wait_for=inputs)
         expected = sum(1 for _ in read_frames(bag))
-        quiet_until = time.monotonic() + 5.0
+        quiet_until = time.monotonic() + 15.0
         while len(run.outputs) < expected and time.monotonic() < quiet_until:
             time.sleep(0.1)  # the last frames are still in inference
         time.sleep(1.2)  # one more diagnostics period

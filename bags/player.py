@@ -23,11 +23,14 @@ def _message_class(msgtype: str) -> type:
 
 def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, clock: bool = False,
          topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None,
-         on_publish: Callable[[str, int], None] | None = None) -> int:
+         on_publish: Callable[[str, int], None] | None = None, wait_for: Sequence[str] = (),
+         wait_timeout_s: float = 20.0) -> int:
     """Publish the bag through ``node`` (an rclpy Node); returns the number of messages sent.
 
     ``stop`` is an optional ``threading.Event`` that ends playback early; ``on_publish(topic,
-    bag_time_ns)`` is called right after each message goes out (for latency measurements)."""
+    bag_time_ns)`` is called right after each message goes out (for latency measurements);
+    playback starts once each topic of ``wait_for`` has a subscriber (DDS discovery takes a moment,
+    and what is published before it completes is lost)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
@@ -46,6 +49,12 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                     raise BagError(f"{path}: no topics {sorted(missing)} (it has {sorted(reader.topics)})")
             publishers = {c.topic: node.create_publisher(_message_class(c.msgtype), c.topic, qos) for c in connections}
             clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+            deadline = time.monotonic() + wait_timeout_s
+            while any(publishers[t].get_subscription_count() == 0 for t in wait_for if t in publishers):
+                if time.monotonic() > deadline:
+                    raise BagError(f"no subscriber for {[t for t in wait_for if t in publishers]} after "
+                                   f"{wait_timeout_s:.0f} s")
+                time.sleep(0.05)
             time.sleep(0.5)  # let subscribers discover the publishers
             while True:
                 start_wall, start_bag = time.monotonic(), None
