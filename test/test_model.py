@@ -166,3 +166,21 @@ def test_allocentric_rotation_is_egocentric_on_the_optical_axis_and_turns_with_t
     ray = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)  # 500 px right of the centre at f = 500: 45 degrees
     np.testing.assert_allclose(R @ [0, 0, 1], ray, atol=1e-12)
     np.testing.assert_allclose(Rotation.from_matrix(R).magnitude(), np.pi / 4, atol=1e-12)
+
+
+def test_batchnorm_folded_into_the_convolutions_gives_the_same_features() -> None:
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY, encoder_norm="batch"))
+    model.train()
+    with torch.no_grad():
+        for _ in range(3):  # running statistics away from their initial values
+            model.encoder(torch.rand(2, 3, 96, 128))
+    model.eval()
+    images = torch.rand(1, 3, 96, 128)
+    with torch.no_grad():
+        before = model.encoder(images)
+        model.encoder.fuse_batchnorm()
+        after = model.encoder(images)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+    for a, b in zip(before, after, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)

@@ -72,6 +72,7 @@ def bench_config(
     """Median per-stage and total milliseconds of ``VideoPose.step`` with a warm temporal state."""
     torch.manual_seed(0)
     model = VideoPose(config).eval().to(device)
+    model.encoder.fuse_batchnorm()  # as the engine runs it
     image, K, pose, rois = _scene(config, objects, device)
     timer = StageTimer(device)
     samples: dict[str, list[float]] = defaultdict(list)

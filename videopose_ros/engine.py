@@ -14,6 +14,7 @@ Memory resets when the stamp goes backwards, when the time since the last frame 
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections import Counter
 from dataclasses import dataclass, field
@@ -90,7 +91,10 @@ class EngineStats:
 class PoseEstimator:
     def __init__(self, model: VideoPose, classes: list[str], config: EngineConfig = EngineConfig(),
                  device: str = "cpu") -> None:
-        self.model = model.to(device).eval()
+        # a copy: BatchNorm is folded into the convolutions for inference, which the caller's
+        # model (e.g. one being trained and validated) must not see
+        self.model = copy.deepcopy(model).to(device).eval()
+        self.model.encoder.fuse_batchnorm()
         self.classes = list(classes)
         self.config = config
         self.device = torch.device(device)

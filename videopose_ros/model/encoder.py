@@ -56,6 +56,20 @@ class VGG16Encoder(nn.Module):
                 taps.append(x)
         return taps[0], taps[1]
 
+    @torch.no_grad()
+    def fuse_batchnorm(self) -> None:
+        """Fold each BatchNorm (its running statistics) into the convolution before it, for
+        inference: the same outputs (to float rounding) with one pass over the data less per layer.
+        Training afterwards would no longer normalise by batch statistics."""
+        for name, norm in self.norms.items():
+            if not isinstance(norm, nn.BatchNorm2d):
+                continue
+            conv = self.convs[name]
+            scale = norm.weight / torch.sqrt(norm.running_var + norm.eps)
+            conv.weight.mul_(scale[:, None, None, None])
+            conv.bias.copy_((conv.bias - norm.running_mean) * scale + norm.bias)
+            self.norms[name] = nn.Identity()
+
     def load_vgg_state_dict(self, state: Mapping[str, torch.Tensor]) -> None:
         """Load VGG-16 convolution weights given either with this module's names
         (``convs.conv1_1.weight``) or torchvision's / PoseCNN's ``features.N.weight`` numbering
