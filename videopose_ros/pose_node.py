@@ -57,6 +57,7 @@ from videopose_ros.overlay import draw_overlay
 
 THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
+UNPAIRED_WINDOW_NS = 500_000_000  # an image this far in time from the newest one stops waiting
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
 
 
@@ -241,9 +242,13 @@ class PoseNode(Node):
         are there, since topics arrive in any order; the oldest of too many waiting images is
         given up."""
         self.stats["received"] += 1
-        self._unpaired[stamp_ns(msg.header)] = msg
-        while len(self._unpaired) > MAX_UNPAIRED:
-            old, _ = self._unpaired.popitem(last=False)
+        newest = stamp_ns(msg.header)
+        self._unpaired[newest] = msg
+        stale = [s for s in self._unpaired if abs(newest - s) > UNPAIRED_WINDOW_NS]
+        while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
+            stale.append(next(s for s in self._unpaired if s not in stale))
+        for old in stale:  # too many waiting, or too far from the newest image: given up
+            del self._unpaired[old]
             self.stats["rejected"] += 1
             missing = "camera_info" if self._match(self.camera_infos, old) is None else "detections"
             self._warn(f"unpaired {missing}", f"image at {old / 1e9:.3f} s skipped: no {missing} with its stamp")
