@@ -11,7 +11,7 @@ from bags.reader import BagError, read_frames
 from msg_adapters.detections import detection3d_array_to_poses
 from msg_adapters.types import stamp_ns
 from msg_adapters.typestore import bag_typestore
-from videopose_ros.data.shapes import CLASS_SHAPES
+from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import ObjectPose
 from videopose_ros.geometry import matrix_to_quat
 from videopose_ros.overlay import draw_overlay
@@ -37,7 +37,7 @@ def write_gif(bag: str | Path, recording: str | Path, out: str | Path, fps: floa
     estimates = _estimates(Path(recording))
     if not estimates:
         raise BagError(f"{recording}: no pose_node detections recorded")
-    extents = {name: np.ptp(shape.bounds, axis=0) for name, shape in CLASS_SHAPES.items()}
+    extents = class_extents()
     pictures = []
     for frame in read_frames(bag):
         truth = [(o.class_name, o.matrix) for o in frame.gt_objects or []]

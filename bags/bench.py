@@ -47,7 +47,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
 
     from bags.live import latency_summary, run_live
     from bags.reader import read_frames
-    from videopose_ros.engine import EngineFrame, PoseEstimator
+    from videopose_ros.engine import PoseEstimator
 
     run = run_live(bag, checkpoint, boxes=boxes, rate=rate)
     node = latency_summary(run)
@@ -55,8 +55,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     engine = PoseEstimator.from_checkpoint(checkpoint)
     times = []
     for frame in frames:
-        inputs = frame.frame if boxes != "gt" else EngineFrame(frame.frame.rgb, frame.frame.K, frame.frame.stamp,
-                                                               frame.frame.camera_pose, frame.gt_boxes)
+        inputs = frame.engine_input(boxes)
         start = time.perf_counter()
         engine.step(inputs)
         times.append(time.perf_counter() - start)

@@ -198,13 +198,12 @@ def score_live(bag: str | Path, run: LiveRun, classes: list[str], models: str | 
         score_frame(result, truth, estimates, None, None, classes, points)
         result.frames_run += 1
     report = result.to_dict()
-    report.pop("label_mIoU")
     report["frames_without_output"] = missing
     report["node"] = dict(run.diagnostics)
     return report
 
 
-def write_recording(path: str | Path, bag: str | Path, run: LiveRun) -> Path:
+def write_recording(path: str | Path, run: LiveRun) -> Path:
     """The inputs and the node's outputs in one MCAP (rosbag2) for Foxglove."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 

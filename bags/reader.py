@@ -3,6 +3,7 @@ their header stamps, as engine inputs with their ground truth."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +39,10 @@ class BagFrame:
     gt_boxes: list[ExternalBox] | None  # ``/ground_truth/boxes``, same order and ids as the objects
     gt_ids: list[str] | None  # instance ids of ``gt_boxes``
 
+    def engine_input(self, boxes: str) -> EngineFrame:
+        """The engine's input: ROIs from the ground-truth boxes (``gt``) or from the label head."""
+        return dataclasses.replace(self.frame, boxes=self.gt_boxes) if boxes == "gt" else self.frame
+
 
 def bag_path(path: str | Path) -> Path:
     """A bag given as its folder or as its ``.mcap`` file."""
@@ -61,10 +66,7 @@ def custom_data(path: str | Path) -> dict[str, str]:
 
 
 def _flush(stamp: int, group: dict[str, Any], camera: Any) -> BagFrame:
-    if topics.COLOR not in group:
-        raise MessageError("no image")
-    image = group[topics.COLOR]
-    rgb = image_to_rgb(image)
+    rgb = image_to_rgb(group[topics.COLOR])
     if camera is None:
         raise MessageError(f"no camera_info before the image at {stamp} ns")
     check_image_matches(rgb.shape[1], rgb.shape[0], camera)

@@ -12,7 +12,7 @@ from tqdm import tqdm
 from bags.convert import DATASET_KEY
 from bags.reader import BagError, custom_data, gt_class_boxes, read_frames
 from videopose_ros.data.ycb_video import load_model_points
-from videopose_ros.engine import EngineFrame, PoseEstimator
+from videopose_ros.engine import PoseEstimator
 from videopose_ros.evaluate import EvalResult, GroundTruth, LabelIoU, score_frame
 from videopose_ros.metrics import COLUMNS, ResultsTable
 
@@ -50,18 +50,14 @@ def replay(bags: Sequence[str | Path], engine: PoseEstimator, boxes: str = "gt",
             engine.reset("new bag")
             for frame in read_frames(bag):
                 truth = GroundTruth(*gt_class_boxes(frame, classes))
-                inputs = frame.frame
-                if boxes == "gt":
-                    inputs = EngineFrame(inputs.rgb, inputs.K, inputs.stamp, inputs.camera_pose, frame.gt_boxes)
                 tick = time.perf_counter()
-                estimates = engine.step(inputs)
+                estimates = engine.step(frame.engine_input(boxes))
                 engine_seconds += time.perf_counter() - tick
                 score_frame(result, truth, estimates, None, None, classes, points)
                 result.frames_run += 1
                 bar.update(1)
     result.seconds = time.perf_counter() - start
     report = result.to_dict()
-    report.pop("label_mIoU")  # bags carry no label maps
     report["bags"] = [str(b) for b in bags]
     report["engine_share"] = engine_seconds / result.seconds if result.seconds else 0.0
     report["engine_frames_per_s"] = result.frames_run / engine_seconds if engine_seconds else 0.0

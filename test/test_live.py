@@ -97,7 +97,7 @@ def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path,
         assert live["ALL"][column] == pytest.approx(offline["ALL"][column], abs=1e-3), column
     summary = latency_summary(run)
     assert summary["outputs"] == len(list(read_frames(bag))) and summary["latency_median_ms"] > 0
-    recording = write_recording(tmp_path / "run.mcap", bag, run)
+    recording = write_recording(tmp_path / "run.mcap", run)
     with AnyReader([recording], default_typestore=bag_typestore()) as reader:
         recorded = {c.topic for c in reader.connections}
     assert {topics.COLOR, "/pose_node/detections", "/tf"} <= recorded

@@ -36,22 +36,14 @@ def _preview(args: argparse.Namespace) -> None:
 
 
 def _bench(args: argparse.Namespace) -> None:
-    if args.node:
+    if args.node or args.convert:
         import json
 
-        from bags.bench import bench_node
+        from bags.bench import bench_convert, bench_node
 
-        text = json.dumps({"node": bench_node(args.node, args.checkpoint, rate=args.rate)}, indent=2)
-        print(text)
-        if args.out:
-            Path(args.out).write_text(text + "\n")
-        return
-    if args.convert:
-        import json
-
-        from bags.bench import bench_convert
-
-        text = json.dumps({"convert": bench_convert(args.convert, repeats=args.repeats)}, indent=2)
+        report = ({"node": bench_node(args.node, args.checkpoint, rate=args.rate)} if args.node else
+                  {"convert": bench_convert(args.convert, repeats=args.repeats)})
+        text = json.dumps(report, indent=2)
         print(text)
         if args.out:
             Path(args.out).write_text(text + "\n")
@@ -224,7 +216,7 @@ def _replay_live(args: argparse.Namespace) -> dict:
     run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log)
     report = score_live(args.bags[0], run, classes, args.models)
     if args.record:
-        recording = write_recording(args.record, args.bags[0], run)
+        recording = write_recording(args.record, run)
         print(f"wrote {recording}")
         if args.gif:
             from bags.animate import write_gif

@@ -60,9 +60,11 @@ class EvalResult:
     boxes: str = "gt"
 
     def to_dict(self) -> dict:
-        """``ResultsTable``'s layout plus the label IoU, proposal recall and speed."""
+        """``ResultsTable``'s layout plus the label IoU (where label maps were scored), the proposal
+        recall and speed."""
         out = self.table.summary()
-        out["label_mIoU"] = self.label_iou.mean()
+        if self.label_iou.union:
+            out["label_mIoU"] = self.label_iou.mean()
         if self.boxes == "predicted":
             out["proposal_recall@0.5"] = 100.0 * self.proposals_found / max(self.proposals_wanted, 1)
         out["boxes"] = self.boxes
@@ -74,9 +76,9 @@ class EvalResult:
         """The ALL row and the auxiliary figures as flat numbers (for the training log)."""
         full = self.to_dict()
         flat = {f"ALL {k}": float(v) for k, v in full["ALL"].items() if k != "count"}
-        flat["label_mIoU"] = full["label_mIoU"]
-        if "proposal_recall@0.5" in full:
-            flat["proposal_recall@0.5"] = full["proposal_recall@0.5"]
+        for key in ("label_mIoU", "proposal_recall@0.5"):
+            if key in full:
+                flat[key] = full[key]
         return flat
 
 

@@ -23,7 +23,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -51,6 +51,7 @@ from msg_adapters.sensors import (
     rgb_to_image,
 )
 from msg_adapters.types import RclpyTypes, stamp_ns
+from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import EngineConfig, EngineFrame, ObjectPose, PoseEstimator
 from videopose_ros.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
@@ -92,7 +93,7 @@ class PoseNode(Node):
         unknown = self.report - set(self.classes)
         if unknown:
             raise ValueError(f"parameter classes names unknown classes {sorted(unknown)}")
-        self.extents = self._extents()
+        self.extents = class_extents()
         self.odom_extrinsic = _extrinsic(p["odom_extrinsic"])
         self.poses = PoseBuffer(tolerance_s=p["sync_tolerance_s"])
         self.camera_infos: deque[tuple[int, object]] = deque(maxlen=30)
@@ -139,7 +140,6 @@ class PoseNode(Node):
         self._worker = threading.Thread(target=self._work, name="videopose-inference", daemon=True)
         self._worker.start()
         self.create_timer(1.0, self._publish_diagnostics)
-        self.add_on_set_parameters_callback(self._refuse_runtime_changes)
         self.get_logger().info(
             f"VideoPose on {p['device']} ({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
             f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}")
@@ -149,7 +149,8 @@ class PoseNode(Node):
     def _declare_parameters(self) -> None:
         def number(name: str, value: float, lo: float, hi: float, text: str) -> None:
             self.declare_parameter(name, value, ParameterDescriptor(
-                description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]))
+                description=text, read_only=True,
+                floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]))
 
         self.declare_parameter("checkpoint", "", ParameterDescriptor(
             description="model checkpoint; empty: the shipped temporal model", read_only=True))
@@ -186,18 +187,6 @@ class PoseNode(Node):
         if len(extrinsic) != 7 or not np.all(np.isfinite(extrinsic)) or np.linalg.norm(extrinsic[3:]) < 1e-6:
             raise ValueError(f"parameter odom_extrinsic must be x y z qx qy qz qw, got {extrinsic}")
         return p
-
-    def _refuse_runtime_changes(self, params: list) -> SetParametersResult:
-        for param in params:
-            if param.name in ("min_score",) and not 0.0 <= float(param.value) <= 1.0:
-                return SetParametersResult(successful=False, reason="min_score must lie in [0, 1]")
-        return SetParametersResult(successful=True)
-
-    def _extents(self) -> dict[str, np.ndarray]:
-        """Each class's size (the YCB objects' real sizes, as the synthetic shapes are built)."""
-        from videopose_ros.data.shapes import CLASS_SHAPES
-
-        return {name: np.ptp(CLASS_SHAPES[name].bounds, axis=0) for name in self.classes if name in CLASS_SHAPES}
 
     # --- inputs -----------------------------------------------------------------------------
 

@@ -317,6 +317,11 @@ CLASS_SHAPES: dict[str, ClassShape] = _shapes()
 _SIDE_AXIS = np.array([0.36, 0.48, 0.80])
 
 
+def class_extents() -> dict[str, np.ndarray]:
+    """Each class's size (x, y, z, metres): the synthetic shapes are built at the real objects' sizes."""
+    return {name: np.ptp(shape.bounds, axis=0) for name, shape in CLASS_SHAPES.items()}
+
+
 def albedo(shape: ClassShape, points: np.ndarray) -> np.ndarray:
     """Surface colour (N, 3) in [0, 1] at object-frame surface points, from the class appearance."""
     app = shape.appearance

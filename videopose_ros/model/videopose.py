@@ -180,7 +180,8 @@ class VideoPose(nn.Module):
         with self._stage("temporal"):
             fused, new_memory = self.temporal(features, memory)
         with self._stage("heads"):
-            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, roi_reference_depth(cell_depth))
+            reference = roi_reference_depth(cell_depth) if self.config.tz == "roi_depth" else None
+            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, reference)
         return pose, TemporalState(new_memory, rois.boxes, pose_roi)
 
     # --- entry points ----------------------------------------------------------------------
