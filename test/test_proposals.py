@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from videopose_ros.proposals import box_iou, label_proposals, match_to_ground_truth
+from videopose_ros.proposals import box_iou, label_map, label_proposals, match_to_ground_truth
 
 NUM_CLASSES = 21
 
@@ -78,3 +78,13 @@ def test_matching_is_by_class_and_best_iou_each_estimate_used_once() -> None:
     # a class-5 box exactly on a class-3 object is not a match for it
     assert match_to_ground_truth(np.array([3]), gt_boxes[:1], np.array([5]), gt_boxes[:1]) == [None]
     assert match_to_ground_truth(gt_ids, gt_boxes, np.zeros(0), np.zeros((0, 4))) == [None, None, None]
+
+
+def test_label_map_is_the_argmax_over_classes_first_class_on_ties() -> None:
+    logits = torch.randn(22, 48, 64, generator=torch.Generator().manual_seed(4))
+    logits[:, :4, :4] = 0.0  # every class tied: argmax takes the first, background
+    logits[3, 5, 5] = logits[7, 5, 5] = 50.0  # a two-way tie: class 3
+    labels = label_map(logits)
+    assert labels.dtype == np.int64
+    np.testing.assert_array_equal(labels, logits.numpy().argmax(axis=0))
+    assert labels[0, 0] == 0 and labels[5, 5] == 3

@@ -77,21 +77,16 @@ def _train(args: argparse.Namespace) -> None:
 def _eval(args: argparse.Namespace) -> None:
     import json
 
-    import torch
-
+    from videopose_ros.backends import open_backend
     from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
-    from videopose_ros.model.checkpoint import load_checkpoint
     from videopose_ros.weights import default_checkpoint
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
     checkpoint = args.checkpoint or default_checkpoint()
-    model, classes, _ = load_checkpoint(checkpoint, map_location=args.device)
-    model.to(args.device)
+    model, classes = open_backend(checkpoint, args.backend, args.device, args.precision, args.threads)
     result = evaluate_dataset(model, classes, args.data, split=args.split, boxes=args.boxes, device=args.device,
                               progress=not args.quiet)
     report = result.to_dict()
-    report["checkpoint"] = str(checkpoint)
+    report.update(checkpoint=str(checkpoint), backend=args.backend, precision=args.precision)
     print(result.table.to_markdown())
     extra = f"label mIoU {report['label_mIoU']:.1f} %"
     if "proposal_recall@0.5" in report:
@@ -154,17 +149,14 @@ def _convert(args: argparse.Namespace) -> None:
 def _replay(args: argparse.Namespace) -> None:
     import json
 
-    import torch
-
     from bags.replay import regressions, replay, report_markdown
     from videopose_ros.engine import PoseEstimator
 
-    if args.threads:
-        torch.set_num_threads(args.threads)
     if args.live:
         report = _replay_live(args)
     else:
-        engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device)
+        engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device, backend=args.backend,
+                                               precision=args.precision, threads=args.threads)
         report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
     print(report_markdown(report))
     if args.live:
@@ -225,6 +217,31 @@ def _replay_live(args: argparse.Namespace) -> dict:
     return report
 
 
+def _export(args: argparse.Namespace) -> None:
+    from videopose_ros.backends.onnx_export import export_onnx
+    from videopose_ros.model.checkpoint import load_checkpoint
+
+    model, classes, _ = load_checkpoint(args.checkpoint)
+    exported = export_onnx(model, classes, args.out, opset=args.opset,
+                           source={"checkpoint": str(args.checkpoint or "shipped")})
+    for name in ("dense", "objects"):
+        path = exported.graph(name)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, onnx.checker passed)")
+    print(f"wrote {exported.folder / 'manifest.json'}")
+
+
+def _add_backend_arguments(parser: argparse.ArgumentParser) -> None:
+    from videopose_ros.backends import BACKENDS, PRECISIONS
+
+    parser.add_argument("--backend", choices=BACKENDS, default="torch",
+                        help="inference backend (default torch; the ONNX ones export on first use into the cache, "
+                        "or take an export folder as --checkpoint)")
+    parser.add_argument("--precision", choices=PRECISIONS, default="float32",
+                        help="float32 (default) or bfloat16 (torch autocast, OpenVINO's bf16 hint)")
+    parser.add_argument("--threads", type=_positive, default=None,
+                        help="inference threads (default: the cores this process may use)")
+
+
 def _positive(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -279,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--boxes", choices=["gt", "predicted"], default="gt",
                           help="ROIs from box.txt (gt) or from the label head (predicted); default gt")
     evaluate.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
-    evaluate.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
+    _add_backend_arguments(evaluate)
     evaluate.add_argument("--json", help="write the table (and extras) as JSON")
     evaluate.add_argument("--markdown", help="write the table as Markdown")
     evaluate.add_argument("--plots", help="folder for the accuracy-threshold curves")
@@ -289,6 +306,17 @@ def build_parser() -> argparse.ArgumentParser:
                           help="key frames used by --positions (evenly spread; default all)")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(run=_eval)
+
+    export = sub.add_parser(
+        "export", help="export a checkpoint as ONNX graphs (dense part, per-object part) with a manifest",
+        description="Write dense.onnx (encoder and decoders at the model's input size), objects.onnx (ROI Align, "
+        "memory warp, temporal block and heads for a dynamic number of objects, memory in and out) and "
+        "manifest.json. The folder runs with --backend onnxruntime or openvino.")
+    export.add_argument("--checkpoint", help="model checkpoint (default: the shipped temporal model)")
+    export.add_argument("--out", required=True, help="output folder")
+    export.add_argument("--format", choices=["onnx"], default="onnx", help="export format (onnx)")
+    export.add_argument("--opset", type=_positive, default=18, help="ONNX opset (default 18; GridSample needs 16+)")
+    export.set_defaults(run=_export)
 
     plot_log = sub.add_parser("plot-log", help="plot the loss terms and validation AUCs of training logs")
     plot_log.add_argument("logs", nargs="+", help="log.jsonl files of one or more runs")
@@ -330,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--baseline", help="a report to compare with")
     replay.add_argument("--tolerance", type=float, default=1.0, help="AUC points an entry may fall (default 1)")
     replay.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
-    replay.add_argument("--threads", type=_positive, default=None, help="torch threads (default: torch's)")
+    _add_backend_arguments(replay)
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.add_argument("--live", action="store_true", help="play the bag over DDS into a pose_node process instead")
     replay.add_argument("--rate", type=float, default=1.0, help="--live playback speed factor (default 1)")

@@ -14,8 +14,8 @@ Memory resets when the stamp goes backwards, when the time since the last frame 
 
 from __future__ import annotations
 
-import copy
 import logging
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,10 +24,10 @@ import cv2
 import numpy as np
 import torch
 
+from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
 from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
 from videopose_ros.model import Rois, VideoPose
-from videopose_ros.model.checkpoint import load_checkpoint
-from videopose_ros.proposals import DEFAULT_MIN_AREA, label_proposals
+from videopose_ros.proposals import DEFAULT_MIN_AREA, label_map, label_proposals
 from videopose_ros.tracks import TrackMemory
 
 LOG = logging.getLogger(__name__)
@@ -88,19 +88,24 @@ class EngineStats:
     without_odometry: int = 0
 
 
+#: The engine's stages, as ``PoseEstimator.timings`` names them.
+STAGES = ("prepare", "dense", "proposals", "objects", "outputs")
+
+
 class PoseEstimator:
-    def __init__(self, model: VideoPose, classes: list[str], config: EngineConfig = EngineConfig(),
+    def __init__(self, model: VideoPose | InferenceBackend, classes: list[str], config: EngineConfig = EngineConfig(),
                  device: str = "cpu") -> None:
-        # a copy: BatchNorm is folded into the convolutions for inference, which the caller's
-        # model (e.g. one being trained and validated) must not see
-        self.model = copy.deepcopy(model).to(device).eval()
-        self.model.encoder.fuse_batchnorm()
+        """``model``: a network (run eagerly, on a copy, so that the caller's model, e.g. one being
+        trained, is untouched) or a backend from ``videopose_ros.backends``."""
+        self.backend = TorchBackend(model, device) if isinstance(model, VideoPose) else model
         self.classes = list(classes)
         self.config = config
         self.device = torch.device(device)
         self.memory = TrackMemory(config.min_iou, config.max_absent)
-        cfg = model.config
-        self.memory_shape = (cfg.memory_channels, cfg.roi_size, cfg.roi_size) if model.temporal.has_memory else None
+        cfg = self.backend.config
+        self.memory_shape = (cfg.memory_channels, cfg.roi_size, cfg.roi_size) if self.backend.has_memory else None
+        #: seconds of each stage (``STAGES``) of the last ``step``
+        self.timings: dict[str, float] = {}
         self._ids = {name: i + 1 for i, name in enumerate(self.classes)}
         self._last_stamp: float | None = None
         self._warned_no_odometry = False
@@ -109,10 +114,13 @@ class PoseEstimator:
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
-                        config: EngineConfig = EngineConfig()) -> PoseEstimator:
-        """The engine around a checkpoint (None: the shipped temporal model)."""
-        model, classes, _ = load_checkpoint(path, map_location=device)
-        return cls(model, classes, config, device)
+                        config: EngineConfig = EngineConfig(), backend: str = "torch",
+                        precision: str = "float32", threads: int | None = None) -> PoseEstimator:
+        """The engine around a checkpoint (None: the shipped temporal model) or an export folder,
+        on ``backend`` (torch, onnxruntime, openvino) in ``precision`` with ``threads`` (None: the
+        cores this process may use)."""
+        runner, classes = open_backend(path, backend, device, precision, threads)
+        return cls(runner, classes, config, device)
 
     @property
     def uses_memory(self) -> bool:
@@ -139,7 +147,7 @@ class PoseEstimator:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"image must be H x W x 3 uint8 RGB, got {rgb.dtype} {rgb.shape}")
         h, w = rgb.shape[:2]
-        cfg = self.model.config
+        cfg = self.backend.config
         width, height = cfg.input_width, cfg.input_height
         sx, sy = width / w, height / h
         if (w, h) != (width, height):
@@ -153,7 +161,7 @@ class PoseEstimator:
         """(class ids, boxes on the model input, scores) of this frame's ROIs."""
         cfg = self.config
         if frame.boxes is None:
-            found = label_proposals(label_logits, cfg.min_area, cfg.max_per_class)
+            found = label_proposals(label_logits, cfg.min_area, cfg.max_per_class, self.last_labels)
             rows = [(p.class_id, p.box, p.score) for p in found if p.score >= cfg.min_score]
         else:
             rows = []
@@ -174,6 +182,7 @@ class PoseEstimator:
     @torch.inference_mode()
     def step(self, frame: EngineFrame) -> list[ObjectPose]:
         """The poses of this frame's objects, best score first."""
+        clock = _StageClock(self.timings)
         image, K, sx, sy = self._prepare(frame)
         self._check_time(float(frame.stamp))
         self.stats.frames += 1
@@ -186,18 +195,23 @@ class PoseEstimator:
         else:
             camera_pose = torch.as_tensor(np.asarray(frame.camera_pose), dtype=torch.float32,
                                           device=self.device).reshape(1, 4, 4)
-        maps = self.model.encode(image)
-        self.last_labels = maps.label_logits[0].argmax(0).cpu().numpy()
+        clock.lap("prepare")
+        maps = self.backend.encode(image)
+        clock.lap("dense")
+        self.last_labels = label_map(maps.label_logits[0])
         class_ids, boxes, scores = self._rois(frame, maps.label_logits[0], sx, sy)
+        clock.lap("proposals")
         if len(class_ids) == 0:
             self.memory.age()
+            clock.lap("outputs")
             return []
         box_t = torch.as_tensor(boxes, dtype=torch.float32, device=self.device)
         rois = Rois(box_t, torch.zeros(len(class_ids), dtype=torch.long, device=self.device),
                     torch.as_tensor(class_ids, device=self.device))
         track_ids = self.memory.associate(class_ids, boxes, scores)
         state = self.memory.state(track_ids, box_t, camera_pose[0], self.memory_shape)
-        pose, new_state = self.model.temporal_step(maps, rois, K, camera_pose, state)
+        pose, new_state = self.backend.objects(maps, rois, K, camera_pose, state)
+        clock.lap("objects")
         self.memory.update(track_ids, class_ids, new_state)
         rotations = quat_to_matrix(pose.quaternion.double()).cpu().numpy()
         translations = pose.translation.double().cpu().numpy()
@@ -207,4 +221,19 @@ class PoseEstimator:
                        translations[i], image_boxes[i], float(scores[i]))
             for i, (c, t) in enumerate(zip(class_ids, track_ids, strict=True))
         ]
+        clock.lap("outputs")
         return sorted(out, key=lambda p: -p.score)
+
+
+class _StageClock:
+    """Writes the seconds since the previous lap into ``into[name]`` (stages not reached stay 0)."""
+
+    def __init__(self, into: dict[str, float]) -> None:
+        into.update(dict.fromkeys(STAGES, 0.0))
+        self.into = into
+        self.last = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.into[name] = now - self.last
+        self.last = now

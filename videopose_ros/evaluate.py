@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from videopose_ros.backends import InferenceBackend
 from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame, load_model_points, read_image_set
 from videopose_ros.engine import EngineConfig, EngineFrame, ExternalBox, ObjectPose, PoseEstimator
 from videopose_ros.metrics import ResultsTable, add, adds
@@ -157,10 +158,11 @@ def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[Obje
 
 
 def evaluate_dataset(
-    model: VideoPose, classes: Sequence[str], root: str | Path, split: str = "keyframe", boxes: str = "gt",
-    device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
+    model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, split: str = "keyframe",
+    boxes: str = "gt", device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
 ) -> EvalResult:
-    """Run every sequence of ``split`` as video and score the split's frames."""
+    """Run every sequence of ``split`` as video and score the split's frames; ``model`` is a network
+    (run eagerly on a copy) or an inference backend."""
     if boxes not in BOX_MODES:
         raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
     root = Path(root)
@@ -170,11 +172,9 @@ def evaluate_dataset(
     plan = _split_plan(root, split)
     sequences = {s: list_frames(root, s) for s in plan}
     points = {name: load_model_points(root, name) for name in classes}
-    was_training = model.training
-    model.eval()
-    cfg = model.config
     result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes)
     engine = PoseEstimator(model, list(classes), EngineConfig(min_area=min_area), device)
+    cfg = engine.backend.config
     total = sum(len(f) for f in sequences.values())
     start = time.perf_counter()
     with tqdm(total=total, disable=not progress, unit="frame", desc=f"eval {split}") as bar:
@@ -189,14 +189,13 @@ def evaluate_dataset(
                                 label_at(frame, cfg.input_width, cfg.input_height), classes, points)
                 bar.update(1)
     result.seconds = time.perf_counter() - start
-    model.train(was_training)
     return result
 
 
 def evaluate_positions(
-    model: VideoPose, classes: Sequence[str], root: str | Path, positions: Sequence[int], split: str = "keyframe",
-    boxes: str = "gt", device: str = "cpu", clip_length: int = 20, max_keyframes: int | None = None,
-    progress: bool = True,
+    model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, positions: Sequence[int],
+    split: str = "keyframe", boxes: str = "gt", device: str = "cpu", clip_length: int = 20,
+    max_keyframes: int | None = None, progress: bool = True,
 ) -> dict[int, dict]:
     """The paper's key-frame-position ablation: for each position p, each scored key frame is the
     p-th frame of a clip of consecutive frames (memory fresh at the clip's start, p - 1 frames of
@@ -215,7 +214,6 @@ def evaluate_positions(
         keys = [keys[i] for i in np.linspace(0, len(keys) - 1, max_keyframes).round().astype(int)]
     if not keys:
         raise ValueError(f"{root}: no key frame of {split!r} has {clip_length - 1} frames before it")
-    model.eval()
     results = {p: EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes) for p in positions}
     engine = PoseEstimator(model, list(classes), EngineConfig(), device)
     with tqdm(total=len(keys) * sum(positions), disable=not progress, unit="frame", desc="positions") as bar:

@@ -1,0 +1,39 @@
+"""Inference backends of the engine: eager torch, and the ONNX export on ONNX Runtime or OpenVINO."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from videopose_ros.backends.base import BACKENDS, PRECISIONS, InferenceBackend, available_cores, check_choice
+from videopose_ros.backends.onnx_export import MANIFEST, export_for_checkpoint, read_export
+from videopose_ros.backends.torch_backend import TorchBackend
+
+__all__ = ["BACKENDS", "PRECISIONS", "InferenceBackend", "TorchBackend", "available_cores", "open_backend"]
+
+
+def open_backend(path: str | Path | None, backend: str = "torch", device: str = "cpu", precision: str = "float32",
+                 threads: int | None = None) -> tuple[InferenceBackend, list[str]]:
+    """The backend that runs checkpoint ``path`` (None: the shipped one) or an export folder, and
+    its class names. ONNX backends export a checkpoint on first use into the cache."""
+    check_choice("backend", backend, BACKENDS)
+    check_choice("precision", precision, PRECISIONS)
+    is_export = path is not None and (Path(path) / MANIFEST).exists()
+    if backend == "torch":
+        if is_export:
+            raise ValueError(f"{path}: an export folder runs on onnxruntime or openvino, not torch")
+        from videopose_ros.model.checkpoint import load_checkpoint
+
+        model, classes, _ = load_checkpoint(path, map_location=device)
+        return TorchBackend(model, device, precision, threads), classes
+    if device != "cpu":
+        raise ValueError(f"backend {backend} runs on the CPU here, not on {device}")
+    exported = read_export(path) if is_export else export_for_checkpoint(path)
+    if backend == "onnxruntime":
+        if precision != "float32":
+            raise ValueError("onnxruntime runs the export in float32 only (bfloat16: torch or openvino)")
+        from videopose_ros.backends.onnxruntime_backend import OnnxRuntimeBackend
+
+        return OnnxRuntimeBackend(exported, threads), exported.classes
+    from videopose_ros.backends.openvino_backend import OpenVinoBackend
+
+    return OpenVinoBackend(exported, threads, precision), exported.classes

@@ -1,0 +1,34 @@
+"""The exported graphs on ONNX Runtime's CPU execution provider."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from videopose_ros.backends.base import available_cores
+from videopose_ros.backends.exported import ExportedBackend
+from videopose_ros.backends.onnx_export import ExportedModel
+
+
+class OnnxRuntimeBackend(ExportedBackend):
+    name = "onnxruntime"
+
+    def __init__(self, exported: ExportedModel, threads: int | None = None) -> None:
+        import onnxruntime as ort
+
+        super().__init__(exported)
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads or available_cores()
+        options.inter_op_num_threads = 1
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        # idle worker threads sleep instead of spinning: in the node they share the cores with
+        # the DDS and callback threads
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        self._sessions = {
+            graph: ort.InferenceSession(str(exported.graph(graph)), options, providers=["CPUExecutionProvider"])
+            for graph in ("dense", "objects")
+        }
+        self._outputs = {graph: [o.name for o in s.get_outputs()] for graph, s in self._sessions.items()}
+
+    def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        values = self._sessions[graph].run(None, feeds)
+        return dict(zip(self._outputs[graph], values, strict=True))
