@@ -40,33 +40,39 @@ def bench_convert(root: str | Path, sequence: str | None = None, repeats: int = 
     }
 
 
-def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0) -> dict:
+def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
+               backend: str = "torch", precision: str = "float32") -> dict:
     """The node end to end on a bag played at its recorded rate (frames/s out, latency from image
-    publication to pose reception) against the bare engine on the same frames, in one run."""
+    publication to pose reception) against the bare engine on the same frames and backend, in one run."""
     import torch
 
     from bags.live import latency_summary, run_live
     from bags.reader import read_frames
     from videopose_ros.engine import PoseEstimator
 
-    run = run_live(bag, checkpoint, boxes=boxes, rate=rate)
+    engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
+    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision})
     node = latency_summary(run)
     frames = list(read_frames(bag))
-    engine = PoseEstimator.from_checkpoint(checkpoint)
     times = []
+    stages: dict[str, list[float]] = {}
     for frame in frames:
         inputs = frame.engine_input(boxes)
         start = time.perf_counter()
         engine.step(inputs)
         times.append(time.perf_counter() - start)
+        for name, seconds in engine.timings.items():
+            stages.setdefault(name, []).append(seconds)
     engine_ms = 1000.0 * statistics.median(times[3:] if len(times) > 6 else times)
     played = len(frames) / ((frames[-1].stamp_ns - frames[0].stamp_ns) / 1e9 / rate) if len(frames) > 1 else 0.0
     size = f"{frames[0].frame.rgb.shape[1]}x{frames[0].frame.rgb.shape[0]}"
     return {
-        "bag": str(bag), "input": size, "frames": len(frames), "input_rate_hz": round(played, 2),
+        "bag": str(bag), "input": size, "backend": backend, "precision": precision, "frames": len(frames),
+        "input_rate_hz": round(played, 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},
         "node_skipped": run.diagnostics.get("skipped"), "engine_median_ms": round(engine_ms, 2),
         "engine_frames_per_s": round(1000.0 / engine_ms, 2),
+        "engine_stages_median_ms": {k: round(1000.0 * statistics.median(v), 2) for k, v in stages.items()},
         # image publication -> poses received, against the engine's own time for a frame
         "latency_over_engine": round(node["latency_median_ms"] / engine_ms - 1.0, 3) if node.get("outputs") else None,
     }

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -61,8 +61,10 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path, extra: Sequ
 
 
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
-             record: bool = False, log: Path | None = None, startup_s: float = 60.0) -> LiveRun:
-    """Play ``bag`` into a fresh node and collect what it publishes."""
+             record: bool = False, log: Path | None = None, startup_s: float = 60.0,
+             parameters: Mapping[str, object] | None = None) -> LiveRun:
+    """Play ``bag`` into a fresh node (with these extra node ``parameters``, e.g. the backend) and
+    collect what it publishes."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -71,7 +73,8 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     from vision_msgs.msg import Detection3DArray, LabelInfo
 
     log = log or Path(os.devnull)
-    node_proc = start_node(checkpoint, boxes, log)
+    extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
+    node_proc = start_node(checkpoint, boxes, log, extra)
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("videopose_live_replay", context=context)

@@ -4,6 +4,9 @@
   ros__parameters:
     checkpoint: ""             # empty: the shipped temporal model (videopose_ros/weights)
     device: cpu                # cpu or cuda
+    backend: torch             # torch, onnxruntime or openvino (the ONNX ones export on first use into the cache)
+    precision: float32         # float32 or bfloat16 (torch autocast, OpenVINO's bf16 hint)
+    threads: 0                 # inference threads; 0: the cores this process may use
     classes: [""]              # class names to report; [""] = all
     min_score: 0.0             # objects scoring less are not reported
     sync_tolerance_s: 0.01     # largest image / camera_info / detections stamp difference paired

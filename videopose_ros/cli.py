@@ -36,12 +36,16 @@ def _preview(args: argparse.Namespace) -> None:
 
 
 def _bench(args: argparse.Namespace) -> None:
+    if args.backends is not None:
+        _bench_backends(args)
+        return
     if args.node or args.convert:
         import json
 
         from bags.bench import bench_convert, bench_node
 
-        report = ({"node": bench_node(args.node, args.checkpoint, rate=args.rate)} if args.node else
+        report = ({"node": bench_node(args.node, args.checkpoint, rate=args.rate, backend=args.backend,
+                                      precision=args.precision)} if args.node else
                   {"convert": bench_convert(args.convert, repeats=args.repeats)})
         text = json.dumps(report, indent=2)
         print(text)
@@ -51,6 +55,19 @@ def _bench(args: argparse.Namespace) -> None:
     from videopose_ros.bench import run_bench
 
     run_bench(args)
+
+
+def _bench_backends(args: argparse.Namespace) -> None:
+    import json
+
+    from videopose_ros.bench_backends import DEFAULT_SPECS, BackendSpec, backends_table, bench_backends
+
+    specs = [BackendSpec.parse(text) for text in (args.backends or DEFAULT_SPECS)]
+    report = bench_backends(specs, args.configs, args.objects, args.repeats, args.warmup, args.threads)
+    text = json.dumps({"backends": report}, indent=2)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    print(text if args.json else backends_table(report))
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -199,13 +216,14 @@ def _play(args: argparse.Namespace) -> None:
 
 def _replay_live(args: argparse.Namespace) -> dict:
     from bags.live import run_live, score_live, write_recording
-    from videopose_ros.model.checkpoint import load_checkpoint
+    from videopose_ros.backends import model_classes
 
     if len(args.bags) != 1:
         raise ValueError("--live takes one bag")
-    _, classes, _ = load_checkpoint(args.checkpoint)
+    classes = model_classes(args.checkpoint)
     log = Path(args.node_log)
-    run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log)
+    run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log,
+                   parameters={"backend": args.backend, "precision": args.precision, "threads": args.threads or 0})
     report = score_live(args.bags[0], run, classes, args.models)
     if args.record:
         recording = write_recording(args.record, run)
@@ -381,7 +399,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--objects", nargs="+", type=_positive, default=[1, 5], help="objects per frame (default: 1 5)")
     bench.add_argument("--repeats", type=_positive, default=10, help="timed runs per case (default 10)")
     bench.add_argument("--warmup", type=int, default=3, help="untimed runs first (default 3)")
-    bench.add_argument("--threads", type=_positive, default=None, help="torch intra-op threads (default: torch's)")
+    bench.add_argument("--threads", type=_positive, default=None,
+                       help="inference threads (default: torch's; with --backends, the cores available)")
     bench.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     bench.add_argument("--out", default=None, help="also write the JSON to this file")
@@ -389,6 +408,14 @@ def build_parser() -> argparse.ArgumentParser:
                        "against the bare engine on the same frames (JSON)")
     bench.add_argument("--checkpoint", help="--node: model checkpoint (default: the shipped temporal model)")
     bench.add_argument("--rate", type=float, default=1.0, help="--node: playback speed factor (default 1)")
+    bench.add_argument("--backends", nargs="*", metavar="BACKEND[:PRECISION]",
+                       help="instead: the engine's whole step on 640x480 frames per backend, side by side, with "
+                       "the ratio to eager torch (default: torch torch:bfloat16 onnxruntime openvino "
+                       "openvino:bfloat16)")
+    bench.add_argument("--backend", choices=["torch", "onnxruntime", "openvino"], default="torch",
+                       help="--node: the node's inference backend (default torch)")
+    bench.add_argument("--precision", choices=["float32", "bfloat16"], default="float32",
+                       help="--node: the node's precision (default float32)")
     bench.add_argument("--convert", metavar="ROOT", help="instead: time converting the first sequence of ROOT to a "
                        "bag against reading its files (JSON)")
     bench.set_defaults(run=_bench)

@@ -23,7 +23,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -51,6 +51,7 @@ from msg_adapters.sensors import (
     rgb_to_image,
 )
 from msg_adapters.types import RclpyTypes, stamp_ns
+from videopose_ros.backends.base import BACKENDS, PRECISIONS, check_choice
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import EngineConfig, EngineFrame, ObjectPose, PoseEstimator
 from videopose_ros.motion import PoseBuffer
@@ -87,7 +88,9 @@ class PoseNode(Node):
         self.types = RclpyTypes()
         self.engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
                                                     config=EngineConfig(min_score=p["min_score"],
-                                                                        max_gap_s=p["max_gap_s"]))
+                                                                        max_gap_s=p["max_gap_s"]),
+                                                    backend=p["backend"], precision=p["precision"],
+                                                    threads=p["threads"] or None)
         self.classes = self.engine.classes
         self.report = set(p["classes"]) if p["classes"] else set(self.classes)
         unknown = self.report - set(self.classes)
@@ -141,7 +144,8 @@ class PoseNode(Node):
         self._worker.start()
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
-            f"VideoPose on {p['device']} ({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
+            f"VideoPose on {p['device']} with {p['backend']} in {p['precision']} "
+            f"({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
             f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}")
 
     # --- parameters ------------------------------------------------------------------------
@@ -156,6 +160,14 @@ class PoseNode(Node):
             description="model checkpoint; empty: the shipped temporal model", read_only=True))
         self.declare_parameter("device", "cpu", ParameterDescriptor(description="torch device: cpu or cuda",
                                                                     read_only=True))
+        self.declare_parameter("backend", "torch", ParameterDescriptor(
+            description=f"inference backend: {', '.join(BACKENDS)} (the ONNX ones export on first use into the "
+            "cache; checkpoint may then be an export folder)", read_only=True))
+        self.declare_parameter("precision", "float32", ParameterDescriptor(
+            description=f"numeric precision: {', '.join(PRECISIONS)} (bfloat16: torch or openvino)", read_only=True))
+        self.declare_parameter("threads", 0, ParameterDescriptor(
+            description="inference threads; 0: the cores this process may use", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
         self.declare_parameter("classes", [""], ParameterDescriptor(
             description="class names to report; empty: all", read_only=True))
         number("min_score", 0.0, 0.0, 1.0, "objects scoring less are not reported")
@@ -178,9 +190,12 @@ class PoseNode(Node):
 
     def _params(self) -> dict:
         p = {name: self.get_parameter(name).value for name in (
-            "checkpoint", "device", "classes", "min_score", "sync_tolerance_s", "max_gap_s", "odom_extrinsic",
+            "checkpoint", "device", "backend", "precision", "threads", "classes", "min_score", "sync_tolerance_s",
+            "max_gap_s", "odom_extrinsic",
             "input_qos", "rectified", "use_detections", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
+        check_choice("parameter backend", p["backend"], BACKENDS)
+        check_choice("parameter precision", p["precision"], PRECISIONS)
         if p["input_qos"] not in ("sensor_data", "reliable"):
             raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
         extrinsic = list(p["odom_extrinsic"])

@@ -8,7 +8,21 @@ from videopose_ros.backends.base import BACKENDS, PRECISIONS, InferenceBackend, 
 from videopose_ros.backends.onnx_export import MANIFEST, export_for_checkpoint, read_export
 from videopose_ros.backends.torch_backend import TorchBackend
 
-__all__ = ["BACKENDS", "PRECISIONS", "InferenceBackend", "TorchBackend", "available_cores", "open_backend"]
+__all__ = ["BACKENDS", "PRECISIONS", "InferenceBackend", "TorchBackend", "available_cores", "model_classes",
+           "open_backend"]
+
+
+def _is_export(path: str | Path | None) -> bool:
+    return path is not None and (Path(path) / MANIFEST).exists()
+
+
+def model_classes(path: str | Path | None) -> list[str]:
+    """The class names of a checkpoint (None: the shipped one) or an export folder."""
+    if _is_export(path):
+        return read_export(path).classes  # type: ignore[arg-type]
+    from videopose_ros.model.checkpoint import load_checkpoint
+
+    return load_checkpoint(path)[1]
 
 
 def open_backend(path: str | Path | None, backend: str = "torch", device: str = "cpu", precision: str = "float32",
@@ -17,7 +31,7 @@ def open_backend(path: str | Path | None, backend: str = "torch", device: str = 
     its class names. ONNX backends export a checkpoint on first use into the cache."""
     check_choice("backend", backend, BACKENDS)
     check_choice("precision", precision, PRECISIONS)
-    is_export = path is not None and (Path(path) / MANIFEST).exists()
+    is_export = _is_export(path)
     if backend == "torch":
         if is_export:
             raise ValueError(f"{path}: an export folder runs on onnxruntime or openvino, not torch")

@@ -1,0 +1,147 @@
+"""``videopose bench --backends``: the engine's whole step per backend, side by side in one run.
+
+Each case streams one 640x480 frame (the size a camera gives) through ``PoseEstimator.step``, so
+resizing, normalisation, the dense part, the per-object part and the conversion of the outputs
+are all counted, with the temporal memory carried from step to step. The CPU configuration runs
+the shipped checkpoint; the paper configuration, which ships no weights, an untrained network
+(speed does not depend on the weights). Ratios are eager torch's median over the backend's,
+measured in the same run.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from videopose_ros.backends import BACKENDS, PRECISIONS, available_cores, check_choice
+from videopose_ros.backends.onnx_export import cache_root
+from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
+from videopose_ros.engine import STAGES, EngineFrame, ExternalBox, PoseEstimator
+from videopose_ros.model import CPU, PAPER, VideoPose
+from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
+
+INPUT_SIZE = (640, 480)
+DEFAULT_SPECS = ("torch", "torch:bfloat16", "onnxruntime", "openvino", "openvino:bfloat16")
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    """A backend and its precision, written ``name`` or ``name:precision`` on the command line."""
+
+    backend: str
+    precision: str = "float32"
+
+    @classmethod
+    def parse(cls, text: str) -> BackendSpec:
+        name, _, precision = text.partition(":")
+        return cls(check_choice("backend", name, BACKENDS), check_choice("precision", precision or "float32",
+                                                                         PRECISIONS))
+
+    @property
+    def label(self) -> str:
+        return self.backend if self.precision == "float32" else f"{self.backend}:{self.precision}"
+
+
+def checkpoint_for(config_name: str) -> Path | None:
+    """The shipped checkpoint for ``cpu`` (None), an untrained paper network (made once, in the
+    cache, so that its export is found again) for ``paper``."""
+    if config_name == "cpu":
+        model, _, _ = load_checkpoint()
+        if model.config != CPU:
+            raise ValueError("the shipped checkpoint is not of the CPU configuration")
+        return None
+    path = cache_root() / "bench" / "paper_untrained.pt"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(0)
+        save_checkpoint(path, VideoPose(PAPER), [f"class_{i + 1}" for i in range(PAPER.num_classes)])
+    return path
+
+
+def bench_frames(objects: int, count: int, classes: list[str]) -> list[EngineFrame]:
+    """``count`` consecutive 640x480 frames of a synthetic scene with ``objects`` boxes each."""
+    width, height = INPUT_SIZE
+    sequence = SyntheticSequence(SynthConfig(sequences=1, frames=count, seed=0, width=width, height=height), 0)
+    frame = sequence.frame(0)
+    size = 0.25 * min(width, height)
+    xs = np.linspace(0.05 * width, 0.95 * width - size, objects)
+    ys = np.linspace(0.1 * height, 0.9 * height - size, objects)
+    boxes = [ExternalBox(classes[i % len(classes)], np.array([x, y, x + size, y + size]))
+             for i, (x, y) in enumerate(zip(xs, ys, strict=True))]
+    return [EngineFrame(frame.rgb, frame.K, i / 30.0, sequence.camera_pose(i), boxes) for i in range(count)]
+
+
+def bench_case(engine: PoseEstimator, objects: int, repeats: int, warmup: int) -> dict:
+    """Median and p95 milliseconds of ``engine.step`` (memory warm), frames/s, stage medians."""
+    frames = bench_frames(objects, warmup + repeats, engine.classes)
+    engine.reset("benchmark case")
+    totals: list[float] = []
+    stages: dict[str, list[float]] = {name: [] for name in STAGES}
+    for i, frame in enumerate(frames):
+        start = time.perf_counter()
+        engine.step(frame)
+        seconds = time.perf_counter() - start
+        if i >= warmup:
+            totals.append(seconds)
+            for name in STAGES:
+                stages[name].append(engine.timings[name])
+    median = statistics.median(totals)
+    return {
+        "objects": objects,
+        "median_ms": round(1000.0 * median, 3),
+        "p95_ms": round(1000.0 * float(np.percentile(totals, 95)), 3),
+        "fps": round(len(totals) / sum(totals), 2),
+        "stages_ms": {name: round(1000.0 * statistics.median(v), 3) for name, v in stages.items()},
+        "repeats": repeats,
+    }
+
+
+def bench_backends(specs: list[BackendSpec], configs: list[str], objects: list[int], repeats: int, warmup: int,
+                   threads: int | None = None) -> dict:
+    """Every (config, backend, objects) case; ``ratio_to_torch`` is torch float32's median over
+    the case's (above 1: faster than eager torch)."""
+    rows = []
+    for config_name in configs:
+        checkpoint = checkpoint_for(config_name)
+        for spec in specs:
+            start = time.perf_counter()
+            engine = PoseEstimator.from_checkpoint(checkpoint, backend=spec.backend, precision=spec.precision,
+                                                   threads=threads)
+            setup_s = time.perf_counter() - start  # includes the first-use export when not cached
+            for count in objects:
+                row = {"config": config_name, "backend": spec.backend, "precision": spec.precision,
+                       "setup_s": round(setup_s, 2), **bench_case(engine, count, repeats, warmup)}
+                rows.append(row)
+    reference = {(r["config"], r["objects"]): r["median_ms"] for r in rows
+                 if r["backend"] == "torch" and r["precision"] == "float32"}
+    for row in rows:
+        base = reference.get((row["config"], row["objects"]))
+        row["ratio_to_torch"] = round(base / row["median_ms"], 3) if base else None
+    return {
+        "machine": {"cpu_count": os.cpu_count(), "cores_available": available_cores(),
+                    "threads": threads or available_cores(), "torch": torch.__version__,
+                    "processor": platform.processor() or platform.machine()},
+        "input": f"{INPUT_SIZE[0]}x{INPUT_SIZE[1]}",
+        "results": rows,
+    }
+
+
+def backends_table(report: dict) -> str:
+    """The report as a fixed-width table, one line per case."""
+    header = (f"{'config':7} {'backend':18} {'obj':>3} {'median':>8} {'p95':>8} {'fps':>7} {'x torch':>7}  "
+              + " ".join(f"{s:>9}" for s in STAGES))
+    lines = [header]
+    for r in report["results"]:
+        ratio = f"{r['ratio_to_torch']:7.2f}" if r["ratio_to_torch"] else f"{'-':>7}"
+        label = r["backend"] if r["precision"] == "float32" else f"{r['backend']}:{r['precision']}"
+        stages = " ".join(f"{r['stages_ms'][s]:9.2f}" for s in STAGES)
+        lines.append(f"{r['config']:7} {label:18} {r['objects']:3d} {r['median_ms']:8.2f} {r['p95_ms']:8.2f} "
+                     f"{r['fps']:7.2f} {ratio}  {stages}")
+    return "\n".join(lines)
