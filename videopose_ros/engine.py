@@ -110,7 +110,8 @@ class PoseEstimator:
         self._last_stamp: float | None = None
         self._warned_no_odometry = False
         self.stats = EngineStats()
-        self.last_labels: np.ndarray | None = None  # predicted segmentation of the last frame, model input size
+        self._last_logits: torch.Tensor | None = None
+        self._last_labels: np.ndarray | None = None
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
@@ -121,6 +122,14 @@ class PoseEstimator:
         cores this process may use)."""
         runner, classes = open_backend(path, backend, device, precision, threads)
         return cls(runner, classes, config, device)
+
+    @property
+    def last_labels(self) -> np.ndarray | None:
+        """The predicted segmentation of the last frame at the model input size (computed when
+        first asked for: a frame with external boxes does not need it)."""
+        if self._last_labels is None and self._last_logits is not None:
+            self._last_labels = label_map(self._last_logits)
+        return self._last_labels
 
     @property
     def uses_memory(self) -> bool:
@@ -198,7 +207,7 @@ class PoseEstimator:
         clock.lap("prepare")
         maps = self.backend.encode(image)
         clock.lap("dense")
-        self.last_labels = label_map(maps.label_logits[0])
+        self._last_logits, self._last_labels = maps.label_logits[0], None
         class_ids, boxes, scores = self._rois(frame, maps.label_logits[0], sx, sy)
         clock.lap("proposals")
         if len(class_ids) == 0:

@@ -23,13 +23,27 @@ class OpenVinoBackend(ExportedBackend):
         core = ov.Core()
         properties = {"INFERENCE_NUM_THREADS": threads or available_cores(), "PERFORMANCE_HINT": "LATENCY",
                       "INFERENCE_PRECISION_HINT": _HINTS[self.precision]}
-        self._requests = {}
-        for graph in ("dense", "objects"):
-            compiled = core.compile_model(core.read_model(str(exported.graph(graph))), "CPU", properties)
-            self._requests[graph] = (compiled.create_infer_request(), [o.get_any_name() for o in compiled.outputs])
+        self._core, self._properties = core, properties
+        self._dense = self._compile(core.read_model(str(exported.graph("dense"))))
+        # the per-object graph is compiled for each ROI count as it comes: with static shapes the
+        # CPU plugin runs it 2 to 3 times faster than with the dynamic axis (about 0.25 s per new count)
+        self._objects_model = core.read_model(str(exported.graph("objects")))
+        self._objects: dict[int, tuple[object, list[str]]] = {}
+
+    def _compile(self, model: object) -> tuple[object, list[str]]:
+        compiled = self._core.compile_model(model, "CPU", self._properties)
+        return compiled.create_infer_request(), [o.get_any_name() for o in compiled.outputs]
+
+    def _objects_for(self, rois: int) -> tuple[object, list[str]]:
+        if rois not in self._objects:
+            model = self._objects_model.clone()
+            model.reshape({port.get_any_name(): [rois if d.is_dynamic else d.get_length()
+                                                 for d in port.get_partial_shape()] for port in model.inputs})
+            self._objects[rois] = self._compile(model)
+        return self._objects[rois]
 
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        request, names = self._requests[graph]
+        request, names = self._dense if graph == "dense" else self._objects_for(len(feeds["boxes"]))
         request.infer(feeds)
         # copies: the request's output buffers are overwritten by its next run
         return {name: np.array(request.get_tensor(name).data) for name in names}
