@@ -70,7 +70,11 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "frames": len(frames),
         "input_rate_hz": round(played, 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},
-        "node_skipped": run.diagnostics.get("skipped"), "engine_median_ms": round(engine_ms, 2),
+        "node_skipped": run.diagnostics.get("skipped"),
+        # the node's own per-stage medians (from its last /diagnostics), where its latency goes
+        "node_stages_median_ms": {k[len("stage_"):-len("_ms")]: v for k, v in run.diagnostics.items()
+                                  if k.startswith("stage_")},
+        "engine_median_ms": round(engine_ms, 2),
         "engine_frames_per_s": round(1000.0 / engine_ms, 2),
         "engine_stages_median_ms": {k: round(1000.0 * statistics.median(v), 2) for k, v in stages.items()},
         # image publication -> poses received, against the engine's own time for a frame

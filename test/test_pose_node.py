@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
+from videopose_ros.engine import EngineFrame, ExternalBox, PoseEstimator
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
 
@@ -122,6 +123,7 @@ class Harness:
 
 def _start_node(checkpoint: Path, log: Path, *params: str) -> subprocess.Popen:
     env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "VIDEOPOSE_CACHE": str(checkpoint.parent / "cache"),
            "PYTHONUNBUFFERED": "1"}
     command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args", "-r", f"__ns:={NS}",
                "-p", f"checkpoint:={checkpoint}", "-p", "input_qos:=reliable", *params]
@@ -136,9 +138,10 @@ def checkpoint(synthetic_root: Path, tmp_path_factory: pytest.TempPathFactory) -
     return path
 
 
-def _run(checkpoint: Path, root: Path, tmp_path: Path, use_detections: bool, body: Callable[[Harness], None]) -> str:
+def _run(checkpoint: Path, root: Path, tmp_path: Path, use_detections: bool, body: Callable[[Harness], None],
+         *params: str) -> str:
     log = tmp_path / "node.log"
-    proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}")
+    proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}", *params)
     harness = Harness(root, use_detections)
     try:
         assert harness.spin_until(lambda: bool(harness.got["label_info"]), timeout=40), log.read_text()
@@ -199,6 +202,11 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
             h.send(i % len(h.frames), s)
         assert h.spin_until(lambda: bool(h.outputs_at(burst[-1])), timeout=30)
         assert h.spin_until(lambda: int(h.diagnostics()["skipped"]) > 0, timeout=5)
+        from videopose_ros.pose_node import NODE_STAGES
+
+        stages = {k: float(v) for k, v in h.diagnostics().items() if k.startswith("stage_")}
+        assert set(stages) == {f"stage_{name}_ms" for name in NODE_STAGES} and min(stages.values()) >= 0.0
+        assert stages["stage_engine_ms"] < float(h.diagnostics()["latency_median_ms"])
         # external detections naming a class the model does not know: that one is left out
         odd = 15 * second
         h.send(0, odd, extra_class="999_unicorn")
@@ -221,8 +229,42 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
     assert "odometry rejected" in log
 
 
+@pytest.mark.slow
+def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, synthetic_root: Path,
+                                                             tmp_path: Path) -> None:
+    """The backend parameter: three frames with memory carried, against the engine offline."""
+    stamps = [(30 + i) * 1_000_000_000 // 30 for i in range(3)]
+    received: dict[int, dict[str, np.ndarray]] = {}
+
+    def body(h: Harness) -> None:
+        h.spin_until(lambda: h.node.count_subscribers(f"{NS}/detections") > 0)
+        for i, stamp in enumerate(stamps):
+            h.send(i, stamp)
+            assert h.spin_until(lambda s=stamp: bool(h.outputs_at(s)))
+            detections = h.outputs_at(stamp)[0].detections
+            received[stamp] = {d.results[0].hypothesis.class_id: np.array(
+                [getattr(d.results[0].pose.pose.position, a) for a in "xyz"]) for d in detections}
+
+    _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", "backend:=openvino")
+    classes = load_classes(synthetic_root)
+    frames = [load_frame(synthetic_root, f, classes) for f in list_frames(synthetic_root, "0000")]
+    engine = PoseEstimator.from_checkpoint(checkpoint, backend="torch")
+    for i, stamp in enumerate(stamps):
+        frame = frames[i]
+        boxes = [ExternalBox(classes[c - 1], b + np.array([-0.5, -0.5, 0.5, 0.5]))
+                 for c, b in zip(frame.class_ids, frame.boxes, strict=True)]
+        expected = {p.class_name: p.translation for p in engine.step(EngineFrame(frame.rgb, frame.K, stamp / 1e9,
+                                                                                 frame.camera_pose, boxes))}
+        assert received[stamp].keys() == expected.keys()
+        for name, translation in expected.items():
+            np.testing.assert_allclose(received[stamp][name], translation, atol=1e-4)
+
+
 def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_path: Path) -> None:
     log = tmp_path / "bad.log"
     proc = _start_node(checkpoint, log, "-p", "input_qos:=fastest")
     assert proc.wait(timeout=60) == 2
     assert "input_qos must be sensor_data or reliable" in log.read_text()
+    proc = _start_node(checkpoint, log, "-p", "backend:=tensorrt")
+    assert proc.wait(timeout=60) == 2
+    assert "parameter backend must be one of torch, onnxruntime, openvino" in log.read_text()

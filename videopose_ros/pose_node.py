@@ -68,6 +68,13 @@ class PendingFrame:
     header: object
     frame: EngineFrame
     received: float  # time.monotonic() when the image arrived
+    submitted: float  # time.monotonic() when it was converted and put in the slot
+
+
+#: The node's stages, timed per frame and reported as medians on /diagnostics (``stage_<name>_ms``):
+#: image arrival to its camera_info (and detections) paired and the image converted, wait in the
+#: slot, odometry lookup, engine, publishing.
+NODE_STAGES = ("pairing", "queued", "odometry", "engine", "publish")
 
 
 def _extrinsic(values: list[float]) -> np.ndarray:
@@ -133,13 +140,15 @@ class PoseNode(Node):
 
         self._slot: PendingFrame | None = None
         self._last_warned: dict[str, float] = {}
-        self._unpaired: OrderedDict[int, Image] = OrderedDict()  # stamp -> image waiting for its partners
+        # stamp -> (image, arrival time) waiting for its partners
+        self._unpaired: OrderedDict[int, tuple[Image, float]] = OrderedDict()
         self._slot_lock = threading.Condition()
         self._stop = False
         self._published_tracks: set[int] = set()
         self.stats = {"received": 0, "processed": 0, "skipped": 0, "rejected": 0, "without_odometry": 0}
         self.latencies: deque[float] = deque(maxlen=300)
         self.process_times: deque[float] = deque(maxlen=300)
+        self.stage_times: dict[str, deque[float]] = {name: deque(maxlen=300) for name in NODE_STAGES}
         self._worker = threading.Thread(target=self._work, name="videopose-inference", daemon=True)
         self._worker.start()
         self.create_timer(1.0, self._publish_diagnostics)
@@ -247,7 +256,7 @@ class PoseNode(Node):
         given up."""
         self.stats["received"] += 1
         newest = stamp_ns(msg.header)
-        self._unpaired[newest] = msg
+        self._unpaired[newest] = (msg, time.monotonic())
         stale = [s for s in self._unpaired if abs(newest - s) > UNPAIRED_WINDOW_NS]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
             stale.append(next(s for s in self._unpaired if s not in stale))
@@ -263,9 +272,9 @@ class PoseNode(Node):
             camera = self._match(self.camera_infos, stamp)
             boxes = self._match(self.detections, stamp) if self.use_detections else None
             if camera is not None and (boxes is not None or not self.use_detections):
-                self._submit(self._unpaired.pop(stamp), camera, boxes)
+                self._submit(*self._unpaired.pop(stamp), camera, boxes)
 
-    def _submit(self, msg: Image, camera: object, boxes: list | None) -> None:
+    def _submit(self, msg: Image, received: float, camera: object, boxes: list | None) -> None:
         stamp = stamp_ns(msg.header)
         try:
             rgb = image_to_rgb(msg)
@@ -278,7 +287,7 @@ class PoseNode(Node):
         with self._slot_lock:
             if self._slot is not None:
                 self.stats["skipped"] += 1
-            self._slot = PendingFrame(msg.header, frame, time.monotonic())
+            self._slot = PendingFrame(msg.header, frame, received, time.monotonic())
             self._slot_lock.notify()
 
     # --- inference and outputs ----------------------------------------------------------------
@@ -294,10 +303,17 @@ class PoseNode(Node):
             try:
                 start = time.monotonic()
                 pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
+                looked_up = time.monotonic()
                 poses = self.engine.step(pending.frame)
+                inferred = time.monotonic()
                 self._publish(pending, [p for p in poses if p.class_name in self.report])
-                self.process_times.append(time.monotonic() - start)
-                self.latencies.append(time.monotonic() - pending.received)
+                done = time.monotonic()
+                for name, seconds in zip(NODE_STAGES, (pending.submitted - pending.received, start - pending.submitted,
+                                                       looked_up - start, inferred - looked_up, done - inferred),
+                                         strict=True):
+                    self.stage_times[name].append(seconds)
+                self.process_times.append(done - start)
+                self.latencies.append(done - pending.received)
                 self.stats["processed"] += 1
                 if pending.frame.camera_pose is None:
                     self.stats["without_odometry"] += 1
@@ -354,6 +370,8 @@ class PoseNode(Node):
             "latency_p95_ms": f"{1000 * latency[int(0.95 * (len(latency) - 1))]:.1f}" if latency else "n/a",
             "warp_uses_odometry": str(len(self.poses) > 0 and self.stats["without_odometry"] < self.stats["processed"]),
             "memory_resets": str(sum(self.engine.stats.resets.values())),
+            **{f"stage_{name}_ms": f"{1000 * statistics.median(times):.2f}" if times else "n/a"
+               for name, times in self.stage_times.items()},
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         status.level = DiagnosticStatus.OK if self.stats["processed"] else DiagnosticStatus.WARN
