@@ -15,6 +15,7 @@ import torch
 
 from videopose_ros.backends import TorchBackend, open_backend
 from videopose_ros.backends.onnx_export import ExportError, export_for_checkpoint, read_export
+from videopose_ros.backends.quantize import calibration_images
 from videopose_ros.cli import main
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
 from videopose_ros.engine import EngineFrame, ExternalBox, ObjectPose, PoseEstimator
@@ -148,6 +149,28 @@ def test_bfloat16_torch_stays_near_float32(frames: list[EngineFrame], eager: lis
     assert 0.0 < dt < 0.05 and dr < 0.1  # rounded, not broken
 
 
+def test_int8_dense_graph_is_calibrated_and_stays_near_float32(shipped_export: Path, frames: list[EngineFrame],
+                                                               eager: list[list[ObjectPose]]) -> None:
+    engine = PoseEstimator.from_checkpoint(shipped_export, backend="onnxruntime", precision="int8")
+    manifest = json.loads((shipped_export / "manifest.json").read_text())
+    int8 = manifest["graphs"]["dense_int8"]
+    assert int8["inputs"] == manifest["graphs"]["dense"]["inputs"]
+    assert "synthetic frames" in int8["quantization"]["calibration"]
+    graph = onnx.load(str(shipped_export / int8["file"]))
+    onnx.checker.check_model(graph)
+    assert any(node.op_type == "QuantizeLinear" for node in graph.graph.node)
+    dt, dr = _largest_differences(_stream(engine, frames[:3]), eager[:3])
+    assert 0.0 < dt < 0.05 and dr < 0.2  # quantised, not broken
+
+
+def test_calibration_frames_are_what_the_engine_feeds() -> None:
+    images = list(calibration_images(TINY, count=5))
+    assert len(images) == 5 and all(i.shape == (1, 3, 96, 128) and i.dtype == np.float32 for i in images)
+    assert all(i.min() >= 0.0 and i.max() <= 1.0 for i in images)
+    np.testing.assert_array_equal(images[0], next(calibration_images(TINY, count=1)))  # same seed, same frames
+    assert not np.array_equal(images[0], images[1])
+
+
 def test_wrong_folders_and_options_are_refused_with_the_reason(shipped_export: Path, tmp_path: Path) -> None:
     with pytest.raises(ExportError, match=r"no manifest\.json"):
         read_export(tmp_path)
@@ -161,10 +184,12 @@ def test_wrong_folders_and_options_are_refused_with_the_reason(shipped_export: P
         read_export(tmp_path)
     with pytest.raises(ValueError, match="runs on onnxruntime or openvino, not torch"):
         open_backend(shipped_export, "torch")
-    with pytest.raises(ValueError, match="float32 only"):
+    with pytest.raises(ValueError, match="float32 or int8"):
         open_backend(shipped_export, "onnxruntime", precision="bfloat16")
     with pytest.raises(ValueError, match="backend must be one of"):
         open_backend(None, "tensorrt")
+    with pytest.raises(ValueError, match="int8 runs on onnxruntime or openvino"):
+        open_backend(None, "torch", precision="int8")
 
 
 def test_torch_backend_leaves_the_callers_model_alone() -> None:

@@ -41,13 +41,17 @@ def open_backend(path: str | Path | None, backend: str = "torch", device: str = 
         return TorchBackend(model, device, precision, threads), classes
     if device != "cpu":
         raise ValueError(f"backend {backend} runs on the CPU here, not on {device}")
+    if backend == "onnxruntime" and precision == "bfloat16":
+        raise ValueError("onnxruntime runs the export in float32 or int8 (bfloat16: torch or openvino)")
     exported = read_export(path) if is_export else export_for_checkpoint(path)
+    if precision == "int8":
+        from videopose_ros.backends.quantize import quantize_dense
+
+        exported = quantize_dense(exported)
     if backend == "onnxruntime":
-        if precision != "float32":
-            raise ValueError("onnxruntime runs the export in float32 only (bfloat16: torch or openvino)")
         from videopose_ros.backends.onnxruntime_backend import OnnxRuntimeBackend
 
-        return OnnxRuntimeBackend(exported, threads), exported.classes
+        return OnnxRuntimeBackend(exported, threads, precision), exported.classes
     from videopose_ros.backends.openvino_backend import OpenVinoBackend
 
     return OpenVinoBackend(exported, threads, precision), exported.classes

@@ -15,8 +15,9 @@ from videopose_ros.model.videopose import FrameMaps
 
 #: The backends ``PoseEstimator.from_checkpoint`` and the node accept.
 BACKENDS = ("torch", "onnxruntime", "openvino")
-#: Numeric precisions: ``bfloat16`` runs torch under autocast and OpenVINO with its bf16 hint.
-PRECISIONS = ("float32", "bfloat16")
+#: Numeric precisions: ``bfloat16`` runs torch under autocast and OpenVINO with its bf16 hint;
+#: ``int8`` runs the statically quantised dense graph on onnxruntime or OpenVINO.
+PRECISIONS = ("float32", "bfloat16", "int8")
 
 
 class InferenceBackend(Protocol):

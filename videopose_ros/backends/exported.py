@@ -28,8 +28,10 @@ class ExportedBackend(ABC):
 
     name: str
 
-    def __init__(self, exported: ExportedModel) -> None:
+    def __init__(self, exported: ExportedModel, dense_graph: str = "dense") -> None:
+        """``dense_graph``: ``dense``, or ``dense_int8`` for the quantised one."""
         self.exported = exported
+        self.dense_graph = dense_graph
         self.config = exported.config
         self.classes = exported.classes
         self.has_memory = self.config.temporal != "none"

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from videopose_ros.backends.base import available_cores
+from videopose_ros.backends.base import available_cores, check_choice
 from videopose_ros.backends.exported import ExportedBackend
 from videopose_ros.backends.onnx_export import ExportedModel
+from videopose_ros.backends.quantize import INT8_GRAPH
 
 
 class OnnxRuntimeBackend(ExportedBackend):
     name = "onnxruntime"
 
-    def __init__(self, exported: ExportedModel, threads: int | None = None) -> None:
+    def __init__(self, exported: ExportedModel, threads: int | None = None, precision: str = "float32") -> None:
         import onnxruntime as ort
 
-        super().__init__(exported)
+        self.precision = check_choice("onnxruntime precision", precision, ("float32", "int8"))
+        super().__init__(exported, INT8_GRAPH if precision == "int8" else "dense")
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads or available_cores()
         options.inter_op_num_threads = 1
@@ -24,8 +26,8 @@ class OnnxRuntimeBackend(ExportedBackend):
         # the DDS and callback threads
         options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self._sessions = {
-            graph: ort.InferenceSession(str(exported.graph(graph)), options, providers=["CPUExecutionProvider"])
-            for graph in ("dense", "objects")
+            graph: ort.InferenceSession(str(exported.graph(file)), options, providers=["CPUExecutionProvider"])
+            for graph, file in (("dense", self.dense_graph), ("objects", "objects"))
         }
         self._outputs = {graph: [o.name for o in s.get_outputs()] for graph, s in self._sessions.items()}
 

@@ -1,4 +1,5 @@
-"""The exported graphs on OpenVINO's CPU plugin, in float32 or (AMX / AVX-512 BF16) bfloat16."""
+"""The exported graphs on OpenVINO's CPU plugin, in float32, (AMX / AVX-512 BF16) bfloat16, or
+with the quantised INT8 dense graph (the rest in float32)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import numpy as np
 from videopose_ros.backends.base import PRECISIONS, available_cores, check_choice
 from videopose_ros.backends.exported import ExportedBackend
 from videopose_ros.backends.onnx_export import ExportedModel
+from videopose_ros.backends.quantize import INT8_GRAPH
 
-_HINTS = {"float32": "f32", "bfloat16": "bf16"}
+_HINTS = {"float32": "f32", "bfloat16": "bf16", "int8": "f32"}
 
 
 class OpenVinoBackend(ExportedBackend):
@@ -17,14 +19,14 @@ class OpenVinoBackend(ExportedBackend):
     def __init__(self, exported: ExportedModel, threads: int | None = None, precision: str = "float32") -> None:
         import openvino as ov
 
-        super().__init__(exported)
         # the CPU plugin picks bf16 by itself on AMX machines; the precision is always stated
         self.precision = check_choice("precision", precision, PRECISIONS)
+        super().__init__(exported, INT8_GRAPH if precision == "int8" else "dense")
         core = ov.Core()
         properties = {"INFERENCE_NUM_THREADS": threads or available_cores(), "PERFORMANCE_HINT": "LATENCY",
                       "INFERENCE_PRECISION_HINT": _HINTS[self.precision]}
         self._core, self._properties = core, properties
-        self._dense = self._compile(core.read_model(str(exported.graph("dense"))))
+        self._dense = self._compile(core.read_model(str(exported.graph(self.dense_graph))))
         # the per-object graph is compiled for each ROI count as it comes: with static shapes the
         # CPU plugin runs it 2 to 3 times faster than with the dynamic axis (about 0.25 s per new count)
         self._objects_model = core.read_model(str(exported.graph("objects")))

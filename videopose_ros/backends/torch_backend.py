@@ -26,6 +26,8 @@ class TorchBackend:
     def __init__(self, model: VideoPose, device: str | torch.device = "cpu", precision: str = "float32",
                  threads: int | None = None, channels_last: bool | None = None) -> None:
         self.precision = check_choice("precision", precision, PRECISIONS)
+        if precision == "int8":
+            raise ValueError("precision int8 runs on onnxruntime or openvino (the quantised export), not torch")
         # torch's intra-op pool (process-wide) sized to the cores this process may use, not the
         # machine's: in a container or under taskset more threads only contend
         torch.set_num_threads(threads or min(torch.get_num_threads(), available_cores()))
