@@ -22,6 +22,7 @@ from bags.replay import models_root
 from msg_adapters.detections import detection3d_array_to_poses
 from msg_adapters.types import stamp_ns
 from videopose_ros.data.ycb_video import load_model_points
+from videopose_ros.dds import large_image_environment, use_large_image_transport
 from videopose_ros.engine import ObjectPose
 from videopose_ros.evaluate import EvalResult, GroundTruth, LabelIoU, score_frame
 from videopose_ros.geometry import matrix_to_quat, project
@@ -56,8 +57,8 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path, extra: Sequ
         command += ["-r", f"detections:={topics.GT_BOXES}"]
     if checkpoint:
         command += ["-p", f"checkpoint:={Path(checkpoint).resolve()}"]
-    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env={**os.environ,
-                                                                                          "PYTHONUNBUFFERED": "1"})
+    env = {**large_image_environment(), "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen(command, stdout=log.open("w"), stderr=subprocess.STDOUT, env=env)
 
 
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
@@ -73,6 +74,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     from vision_msgs.msg import Detection3DArray, LabelInfo
 
     log = log or Path(os.devnull)
+    use_large_image_transport()  # this process plays the images
     extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
     node_proc = start_node(checkpoint, boxes, log, extra)
     context = rclpy.Context()

@@ -10,14 +10,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 
 from msg_adapters.types import MessageTypes
 from videopose_ros.geometry import matrix_to_quat, quat_to_matrix
 
-#: Colour encodings the node accepts: channels and their order.
-COLOUR_ENCODINGS = {"rgb8": (3, (0, 1, 2)), "bgr8": (3, (2, 1, 0)), "rgba8": (4, (0, 1, 2)),
-                    "bgra8": (4, (2, 1, 0)), "mono8": (1, (0, 0, 0))}
+#: Colour encodings the node accepts: channels and the OpenCV conversion to RGB (None: already RGB).
+COLOUR_ENCODINGS = {"rgb8": (3, None), "bgr8": (3, cv2.COLOR_BGR2RGB), "rgba8": (4, cv2.COLOR_RGBA2RGB),
+                    "bgra8": (4, cv2.COLOR_BGRA2RGB), "mono8": (1, cv2.COLOR_GRAY2RGB)}
 DEPTH_ENCODINGS = ("16UC1", "32FC1")
 
 
@@ -33,7 +34,7 @@ def _rows(msg: Any, bytes_per_pixel: int) -> np.ndarray:
         raise MessageError(f"image of size {width}x{height}")
     if step < row:
         raise MessageError(f"step {step} is shorter than a row of {width} pixels x {bytes_per_pixel} bytes")
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+    data = np.frombuffer(msg.data, dtype=np.uint8)  # a view: rclpy's array, rosbags' ndarray or bytes
     if data.size < step * (height - 1) + row:
         raise MessageError(f"{data.size} data bytes for {height} rows of step {step} ({msg.encoding} {width}x{height})")
     if data.size >= step * height:
@@ -44,13 +45,16 @@ def _rows(msg: Any, bytes_per_pixel: int) -> np.ndarray:
 
 
 def image_to_rgb(msg: Any) -> np.ndarray:
-    """H x W x 3 uint8 RGB from an Image in rgb8, bgr8, rgba8, bgra8 or mono8."""
+    """H x W x 3 uint8 RGB from an Image in rgb8, bgr8, rgba8, bgra8 or mono8: one pass over the
+    pixels at most (an unpadded rgb8 image is a view of the message's buffer, not a copy)."""
     encoding = str(msg.encoding)
     if encoding not in COLOUR_ENCODINGS:
         raise MessageError(f"unsupported image encoding {encoding!r} (supported: {', '.join(COLOUR_ENCODINGS)})")
-    channels, order = COLOUR_ENCODINGS[encoding]
+    channels, conversion = COLOUR_ENCODINGS[encoding]
     pixels = _rows(msg, channels).reshape(int(msg.height), int(msg.width), channels)
-    return np.ascontiguousarray(pixels[..., list(order)])
+    if conversion is None:
+        return np.ascontiguousarray(pixels)
+    return cv2.cvtColor(np.ascontiguousarray(pixels), conversion)
 
 
 def rgb_to_image(types: MessageTypes, rgb: np.ndarray, header: Any, encoding: str = "rgb8") -> Any:

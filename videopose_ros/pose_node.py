@@ -61,6 +61,7 @@ THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
 UNPAIRED_WINDOW_NS = 500_000_000  # an image this far in time from the newest one stops waiting
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
+GIL_SWITCH_S = 0.0005
 
 
 @dataclass
@@ -389,6 +390,9 @@ class PoseNode(Node):
 
 
 def main(argv: list[str] | None = None) -> None:
+    # The executor thread and the inference thread take turns at the GIL; with Python's default
+    # 5 ms switch interval, every hand-over can stall the other thread that long.
+    sys.setswitchinterval(GIL_SWITCH_S)
     rclpy.init(args=argv)
     node = None
     try:

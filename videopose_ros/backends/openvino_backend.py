@@ -3,6 +3,8 @@ with the quantised INT8 dense graph (the rest in float32)."""
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
+
 import numpy as np
 
 from videopose_ros.backends.base import PRECISIONS, available_cores, check_choice
@@ -11,6 +13,7 @@ from videopose_ros.backends.onnx_export import ExportedModel
 from videopose_ros.backends.quantize import INT8_GRAPH
 
 _HINTS = {"float32": "f32", "bfloat16": "bf16", "int8": "f32"}
+MAX_STATIC_GRAPHS = 32  # ROI counts given their own compiled graph; beyond, the dynamic one serves
 
 
 class OpenVinoBackend(ExportedBackend):
@@ -27,22 +30,43 @@ class OpenVinoBackend(ExportedBackend):
                       "INFERENCE_PRECISION_HINT": _HINTS[self.precision]}
         self._core, self._properties = core, properties
         self._dense = self._compile(core.read_model(str(exported.graph(self.dense_graph))))
-        # the per-object graph is compiled for each ROI count as it comes: with static shapes the
-        # CPU plugin runs it 2 to 3 times faster than with the dynamic axis (about 0.25 s per new count)
+        # The per-object graph with a static ROI count runs 2 to 3 times faster on the CPU plugin
+        # than with the dynamic axis, but compiling one takes about 0.3 s: the dynamic graph serves
+        # a count until its static graph, compiled on a background thread (OpenVINO releases the
+        # GIL there), is ready, so that a new object never stalls a stream.
         self._objects_model = core.read_model(str(exported.graph("objects")))
-        self._objects: dict[int, tuple[object, list[str]]] = {}
+        self._objects_dynamic = self._compile(self._objects_model)
+        self._objects_static: dict[int, tuple[object, list[str]]] = {}
+        self._compiling: dict[int, Future] = {}
+        self._compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="openvino-compile")
 
     def _compile(self, model: object) -> tuple[object, list[str]]:
         compiled = self._core.compile_model(model, "CPU", self._properties)
         return compiled.create_infer_request(), [o.get_any_name() for o in compiled.outputs]
 
+    def _compile_static(self, rois: int) -> tuple[object, list[str]]:
+        model = self._objects_model.clone()
+        model.reshape({port.get_any_name(): [rois if d.is_dynamic else d.get_length()
+                                             for d in port.get_partial_shape()] for port in model.inputs})
+        return self._compile(model)
+
     def _objects_for(self, rois: int) -> tuple[object, list[str]]:
-        if rois not in self._objects:
-            model = self._objects_model.clone()
-            model.reshape({port.get_any_name(): [rois if d.is_dynamic else d.get_length()
-                                                 for d in port.get_partial_shape()] for port in model.inputs})
-            self._objects[rois] = self._compile(model)
-        return self._objects[rois]
+        """The static graph for ``rois`` objects when compiled, else the dynamic one (and the
+        static one is queued)."""
+        if rois in self._objects_static:
+            return self._objects_static[rois]
+        pending = self._compiling.get(rois)
+        if pending is None and len(self._compiling) < MAX_STATIC_GRAPHS:
+            self._compiling[rois] = self._compiler.submit(self._compile_static, rois)
+        elif pending is not None and pending.done():
+            self._objects_static[rois] = pending.result()
+            return self._objects_static[rois]
+        return self._objects_dynamic
+
+    def wait_until_compiled(self, timeout: float | None = None) -> None:
+        """Block until the queued static graphs are ready (benchmarks and tests time steady state)."""
+        for future in list(self._compiling.values()):
+            future.result(timeout)
 
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         request, names = self._dense if graph == "dense" else self._objects_for(len(feeds["boxes"]))
