@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bags.live import start_node
 from bags.player import play
+from videopose_ros.dds import use_large_image_transport
 
 
 def rss_mb(pid: int) -> float:
@@ -45,7 +46,8 @@ def main() -> None:
     from vision_msgs.msg import Detection3DArray
 
     log = Path(args.out or "soak").with_suffix(".node.log")
-    node_proc = start_node(args.checkpoint, "gt", log)
+    node_proc = start_node(args.checkpoint, "gt", log)  # with the large-image DDS profile
+    use_large_image_transport()  # for this process too, which plays the images
     rclpy.init()
     node = rclpy.create_node("videopose_soak")
     outputs = {"count": 0}

@@ -3,7 +3,6 @@ service, and bad input that is logged and skipped while the node keeps publishin
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -15,6 +14,7 @@ import pytest
 import torch
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
+from videopose_ros.dds import large_image_environment
 from videopose_ros.engine import EngineFrame, ExternalBox, PoseEstimator
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
@@ -122,7 +122,7 @@ class Harness:
 
 
 def _start_node(checkpoint: Path, log: Path, *params: str) -> subprocess.Popen:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    env = {**large_image_environment(), "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "VIDEOPOSE_CACHE": str(checkpoint.parent / "cache"),
            "PYTHONUNBUFFERED": "1"}
     command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args", "-r", f"__ns:={NS}",
