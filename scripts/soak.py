@@ -1,7 +1,7 @@
 """Soak benchmark of pose_node (not a CI test): a bag looped over DDS at its recorded rate for
 ``--minutes``, with the node's resident memory sampled and its outputs counted; prints JSON.
 
-    .venv/bin/python scripts/soak.py BAG --minutes 10 [--checkpoint CKPT] [--out soak.json]
+    .venv/bin/python scripts/soak.py BAG --minutes 10 [--checkpoint CKPT] [--backend B --precision P] [--out soak.json]
 
 Every image the node received must be accounted for: published, skipped (a newer frame took its
 place) or rejected; resident memory growth is measured after a one-minute warm-up.
@@ -36,6 +36,8 @@ def main() -> None:
     parser.add_argument("bag")
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--checkpoint", default=None)
+    parser.add_argument("--backend", default="torch", help="the node's backend (torch, onnxruntime, openvino)")
+    parser.add_argument("--precision", default="float32", help="the node's precision (float32, bfloat16, int8)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
 
@@ -46,7 +48,8 @@ def main() -> None:
     from vision_msgs.msg import Detection3DArray
 
     log = Path(args.out or "soak").with_suffix(".node.log")
-    node_proc = start_node(args.checkpoint, "gt", log)  # with the large-image DDS profile
+    backend = ["-p", f"backend:={args.backend}", "-p", f"precision:={args.precision}"]
+    node_proc = start_node(args.checkpoint, "gt", log, backend)  # with the large-image DDS profile
     use_large_image_transport()  # for this process too, which plays the images
     rclpy.init()
     node = rclpy.create_node("videopose_soak")
@@ -85,7 +88,8 @@ def main() -> None:
     received, processed = int(final.get("received", 0)), int(final.get("processed", 0))
     skipped, rejected = int(final.get("skipped", 0)), int(final.get("rejected", 0))
     report = {
-        "bag": args.bag, "minutes": args.minutes, "cpu_count": os.cpu_count(),
+        "bag": args.bag, "minutes": args.minutes, "cpu_count": os.cpu_count(), "backend": args.backend,
+        "precision": args.precision,
         "rss_mb_after_warmup": round(warm[0], 1), "rss_mb_end": round(warm[-1], 1),
         "rss_growth_mb": round(warm[-1] - warm[0], 1), "rss_max_mb": round(max(mb for _, mb in samples), 1),
         "images_received": received, "processed": processed, "skipped": skipped, "rejected": rejected,

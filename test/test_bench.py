@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
 
+import pytest
+
 from videopose_ros.bench import STAGES, StageTimer
+from videopose_ros.bench_backends import BackendSpec
+from videopose_ros.engine import STAGES as ENGINE_STAGES
 
 
 def test_stage_timer_accumulates_per_name() -> None:
@@ -43,3 +48,27 @@ def test_bench_names_a_bad_device_in_one_line() -> None:
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("videopose bench: error: --device gpu")
+
+
+def test_bench_backends_reports_each_case_with_its_ratio_to_eager_torch(tmp_path) -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "videopose_ros.cli", "bench", "--backends", "torch", "torch:bfloat16",
+         "--configs", "cpu", "--objects", "1", "3", "--repeats", "3", "--warmup", "1", "--json"],
+        capture_output=True, text=True, check=True, env={**os.environ, "VIDEOPOSE_CACHE": str(tmp_path)},
+    )
+    rows = json.loads(out.stdout)["backends"]["results"]
+    assert [(r["precision"], r["objects"]) for r in rows] == [
+        ("float32", 1), ("float32", 3), ("bfloat16", 1), ("bfloat16", 3)]
+    for row in rows:
+        assert set(row["stages_ms"]) == set(ENGINE_STAGES) and row["p95_ms"] >= row["median_ms"] > 0
+        assert sum(row["stages_ms"].values()) <= 1.5 * row["median_ms"]
+        torch_median = next(r["median_ms"] for r in rows if r["precision"] == "float32"
+                            and r["objects"] == row["objects"])
+        assert abs(row["ratio_to_torch"] - torch_median / row["median_ms"]) < 0.01
+
+
+def test_backend_specs_are_checked() -> None:
+    assert BackendSpec.parse("openvino:bfloat16") == BackendSpec("openvino", "bfloat16")
+    assert BackendSpec.parse("onnxruntime").precision == "float32"
+    with pytest.raises(ValueError, match="precision must be one of"):
+        BackendSpec.parse("torch:float16")

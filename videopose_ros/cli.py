@@ -268,6 +268,8 @@ def _positive(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from videopose_ros.backends import BACKENDS, PRECISIONS
+
     parser = argparse.ArgumentParser(prog="videopose", description="VideoPose tools: data, training, evaluation.")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -412,9 +414,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="instead: the engine's whole step on 640x480 frames per backend, side by side, with "
                        "the ratio to eager torch (default: torch torch:bfloat16 onnxruntime openvino "
                        "openvino:bfloat16)")
-    bench.add_argument("--backend", choices=["torch", "onnxruntime", "openvino"], default="torch",
+    bench.add_argument("--backend", choices=BACKENDS, default="torch",
                        help="--node: the node's inference backend (default torch)")
-    bench.add_argument("--precision", choices=["float32", "bfloat16"], default="float32",
+    bench.add_argument("--precision", choices=PRECISIONS, default="float32",
                        help="--node: the node's precision (default float32)")
     bench.add_argument("--convert", metavar="ROOT", help="instead: time converting the first sequence of ROOT to a "
                        "bag against reading its files (JSON)")
