@@ -362,7 +362,11 @@ class PoseNode(Node):
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name=f"{self.get_fully_qualified_name()}: VideoPose", hardware_id="videopose")
-        rate = 1.0 / statistics.mean(self.process_times) if self.process_times else 0.0
+        # copies first: the inference thread appends to these deques while this timer reads them,
+        # and iterating a deque that changes raises (list() and sorted() copy it in one step)
+        process_times = list(self.process_times)
+        stage_times = {name: list(times) for name, times in self.stage_times.items()}
+        rate = 1.0 / statistics.mean(process_times) if process_times else 0.0
         latency = sorted(self.latencies)
         values = {
             **{k: str(v) for k, v in self.stats.items()},
@@ -372,7 +376,7 @@ class PoseNode(Node):
             "warp_uses_odometry": str(len(self.poses) > 0 and self.stats["without_odometry"] < self.stats["processed"]),
             "memory_resets": str(sum(self.engine.stats.resets.values())),
             **{f"stage_{name}_ms": f"{1000 * statistics.median(times):.2f}" if times else "n/a"
-               for name, times in self.stage_times.items()},
+               for name, times in stage_times.items()},
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         status.level = DiagnosticStatus.OK if self.stats["processed"] else DiagnosticStatus.WARN
