@@ -76,6 +76,10 @@ def main() -> None:
     playing.start()
     samples = []
     while time.monotonic() - start < args.minutes * 60:
+        if node_proc.poll() is not None:  # a soak is for finding exactly this
+            stop.set()
+            sys.exit(f"soak: pose_node exited with code {node_proc.returncode} after "
+                     f"{time.monotonic() - start:.0f} s; its log: {log}")
         samples.append((time.monotonic() - start, rss_mb(node_proc.pid)))
         time.sleep(10.0)
     time.sleep(3.0)
