@@ -1,5 +1,7 @@
-"""``videopose bench``: forward time per stage of the streaming step, for the paper and the CPU
-configuration, with 1 and 5 objects; the median of repeated runs after warm-up."""
+"""``videopose bench``: forward time per stage of the streaming step in eager torch (as the engine
+runs it: BatchNorm folded, channels-last on the CPU), for the paper and the CPU configuration, with
+1 and 5 objects; the median of repeated runs after warm-up. ``--backends`` times whole engine steps
+per backend instead (``bench_backends``)."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from contextlib import contextmanager
 
 import torch
 
+from videopose_ros.backends import TorchBackend
 from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
 
 CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU}
@@ -71,9 +74,11 @@ def bench_config(
 ) -> dict:
     """Median per-stage and total milliseconds of ``VideoPose.step`` with a warm temporal state."""
     torch.manual_seed(0)
-    model = VideoPose(config).eval().to(device)
-    model.encoder.fuse_batchnorm()  # as the engine runs it
+    runner = TorchBackend(VideoPose(config), device, threads=torch.get_num_threads())  # as the engine runs it
+    model = runner.model
     image, K, pose, rois = _scene(config, objects, device)
+    if runner.channels_last:
+        image = image.contiguous(memory_format=torch.channels_last)
     timer = StageTimer(device)
     samples: dict[str, list[float]] = defaultdict(list)
     with torch.inference_mode():

@@ -161,6 +161,8 @@ class PoseEstimator:
         sx, sy = width / w, height / h
         if (w, h) != (width, height):
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA if width < w else cv2.INTER_LINEAR)
+        elif not rgb.flags.writeable:  # e.g. a view of a message's read-only buffer: torch wants to own it
+            rgb = rgb.copy()
         K = scale_intrinsics(np.asarray(frame.K, dtype=np.float64), sx, sy)
         image = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1)[None].float().div_(255)
         return image, torch.as_tensor(K, dtype=torch.float32, device=self.device)[None], sx, sy
