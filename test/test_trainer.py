@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -92,6 +93,21 @@ def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root:
     assert not list(part.glob(".*.tmp"))  # written atomically
     _, classes, extra = load_checkpoint(part / LAST)  # a training checkpoint is also a model checkpoint
     assert extra["step"] == 6 and len(classes) == 21
+
+
+def test_resuming_at_an_epoch_end_matches_the_uninterrupted_run_without_warnings(synthetic_root: Path,
+                                                                                 tmp_path: Path) -> None:
+    """Stopped after exactly one epoch (4 steps): the epoch's end (learning-rate step, validation)
+    happened before the checkpoint, and the resumed run neither repeats it nor warns."""
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    train(tiny_config(synthetic_root, max_steps=6), whole, progress=False)
+    train(tiny_config(synthetic_root, max_steps=4), part, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        train(tiny_config(synthetic_root, max_steps=6), part, resume=part / LAST, progress=False)
+    resumed, straight = _weights(part / LAST), _weights(whole / LAST)
+    for key, value in straight.items():
+        assert torch.equal(value, resumed[key]), key
 
 
 def test_signal_writes_a_checkpoint_that_resumes(synthetic_root: Path, tmp_path: Path) -> None:
