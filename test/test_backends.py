@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -182,6 +183,12 @@ def test_wrong_folders_and_options_are_refused_with_the_reason(shipped_export: P
                                                                    "objects": {"file": "objects.onnx"}}}))
     with pytest.raises(ExportError, match=r"dense\.onnx is missing"):
         read_export(tmp_path)
+    damaged = tmp_path / "damaged"
+    shutil.copytree(shipped_export, damaged)
+    (damaged / "dense.onnx").write_bytes((shipped_export / "dense.onnx").read_bytes()[:1000])  # cut short
+    for backend in ("onnxruntime", "openvino"):
+        with pytest.raises(ExportError, match=rf"dense\.onnx: {backend} cannot load it \(.+\)"):
+            open_backend(damaged, backend)
     with pytest.raises(ValueError, match="runs on onnxruntime or openvino, not torch"):
         open_backend(shipped_export, "torch")
     with pytest.raises(ValueError, match="float32 or int8"):

@@ -13,10 +13,19 @@ from videopose_ros.backends.onnx_export import (
     MEMORY_OUTPUT,
     POSE_OUTPUTS,
     ExportedModel,
+    ExportError,
 )
 from videopose_ros.model import Rois, TemporalState
 from videopose_ros.model.heads import PoseOutput
 from videopose_ros.model.videopose import FrameMaps
+
+
+def unloadable(path: object, backend: str, exc: Exception) -> ExportError:
+    """The error for a graph file the runtime cannot read (damaged, truncated, another format),
+    with the runtime's own reason: its last line (OpenVINO's first lines name its source files)."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    reason = lines[-1] if lines else exc.__class__.__name__
+    return ExportError(f"{path}: {backend} cannot load it ({reason[:200]})")
 
 
 def _array(x: torch.Tensor, dtype: type = np.float32) -> np.ndarray:

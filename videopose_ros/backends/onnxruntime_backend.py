@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from videopose_ros.backends.base import available_cores, check_choice
-from videopose_ros.backends.exported import ExportedBackend
+from videopose_ros.backends.exported import ExportedBackend, unloadable
 from videopose_ros.backends.onnx_export import ExportedModel
 from videopose_ros.backends.quantize import INT8_GRAPH
 
@@ -25,10 +25,13 @@ class OnnxRuntimeBackend(ExportedBackend):
         # idle worker threads sleep instead of spinning: in the node they share the cores with
         # the DDS and callback threads
         options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        self._sessions = {
-            graph: ort.InferenceSession(str(exported.graph(file)), options, providers=["CPUExecutionProvider"])
-            for graph, file in (("dense", self.dense_graph), ("objects", "objects"))
-        }
+        self._sessions = {}
+        for graph, file in (("dense", self.dense_graph), ("objects", "objects")):
+            path = exported.graph(file)
+            try:
+                self._sessions[graph] = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+            except Exception as exc:  # onnxruntime raises its own pybind error types
+                raise unloadable(path, self.name, exc) from exc
         self._outputs = {graph: [o.name for o in s.get_outputs()] for graph, s in self._sessions.items()}
 
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -4,11 +4,12 @@ with the quantised INT8 dense graph (the rest in float32)."""
 from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
 from videopose_ros.backends.base import PRECISIONS, available_cores, check_choice
-from videopose_ros.backends.exported import ExportedBackend
+from videopose_ros.backends.exported import ExportedBackend, unloadable
 from videopose_ros.backends.onnx_export import ExportedModel
 from videopose_ros.backends.quantize import INT8_GRAPH
 
@@ -29,16 +30,22 @@ class OpenVinoBackend(ExportedBackend):
         properties = {"INFERENCE_NUM_THREADS": threads or available_cores(), "PERFORMANCE_HINT": "LATENCY",
                       "INFERENCE_PRECISION_HINT": _HINTS[self.precision]}
         self._core, self._properties = core, properties
-        self._dense = self._compile(core.read_model(str(exported.graph(self.dense_graph))))
+        self._dense = self._compile(self._read(exported.graph(self.dense_graph)))
         # The per-object graph with a static ROI count runs 2 to 3 times faster on the CPU plugin
         # than with the dynamic axis, but compiling one takes about 0.3 s: the dynamic graph serves
         # a count until its static graph, compiled on a background thread (OpenVINO releases the
         # GIL there), is ready, so that a new object never stalls a stream.
-        self._objects_model = core.read_model(str(exported.graph("objects")))
+        self._objects_model = self._read(exported.graph("objects"))
         self._objects_dynamic = self._compile(self._objects_model)
         self._objects_static: dict[int, tuple[object, list[str]]] = {}
         self._compiling: dict[int, Future] = {}
         self._compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="openvino-compile")
+
+    def _read(self, path: Path) -> object:
+        try:
+            return self._core.read_model(str(path))
+        except Exception as exc:  # OpenVINO raises RuntimeError with its parser's text
+            raise unloadable(path, self.name, exc) from exc
 
     def _compile(self, model: object) -> tuple[object, list[str]]:
         compiled = self._core.compile_model(model, "CPU", self._properties)
