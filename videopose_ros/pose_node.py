@@ -404,7 +404,7 @@ def main(argv: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, OSError) as exc:  # bad parameters, checkpoint, export or cache folder
         print(f"pose_node: error: {exc}", file=sys.stderr)
         sys.exit(2)
     finally:
