@@ -4,8 +4,9 @@
   ros__parameters:
     checkpoint: ""             # empty: the shipped temporal model (videopose_ros/weights)
     device: cpu                # cpu or cuda
-    backend: torch             # torch, onnxruntime or openvino (the ONNX ones export on first use into the cache)
-    precision: float32         # float32 or bfloat16 (torch autocast, OpenVINO's bf16 hint)
+    backend: torch             # torch, onnxruntime or openvino (the ONNX ones export on first use into the cache);
+                               # openvino + bfloat16 is the fastest on CPUs with AMX / AVX-512 BF16 (README)
+    precision: float32         # float32, bfloat16 (torch autocast, OpenVINO's bf16 hint) or int8 (ONNX backends)
     threads: 0                 # inference threads; 0: the cores this process may use
     classes: [""]              # class names to report; [""] = all
     min_score: 0.0             # objects scoring less are not reported
