@@ -48,8 +48,17 @@ class Harness:
         self.pub_info = self.node.create_publisher(CameraInfo, f"{NS}/camera_info", reliable)
         self.pub_odom = self.node.create_publisher(Odometry, f"{NS}/odom", reliable)
         self.pub_det = self.node.create_publisher(Detection2DArray, f"{NS}/detections", reliable)
-        self.got: dict[str, list] = {"detections": [], "tf": [], "diagnostics": [], "label_info": []}
+        from geometry_msgs.msg import PoseStamped
+        from visualization_msgs.msg import MarkerArray
+
+        self.got: dict[str, list] = {"detections": [], "tf": [], "diagnostics": [], "label_info": [], "markers": [],
+                                     "per_class": []}
         prefix = f"{NS}/pose_node"
+        self.classes = load_classes(root)
+        self.frames = [load_frame(root, f, self.classes) for f in list_frames(root, "0000")]
+        first_class = self.classes[self.frames[0].class_ids[0] - 1]  # outputs built while subscribed
+        self.node.create_subscription(MarkerArray, f"{prefix}/markers", self.got["markers"].append, 50)
+        self.node.create_subscription(PoseStamped, f"{prefix}/pose_{first_class}", self.got["per_class"].append, 50)
         self.node.create_subscription(Detection3DArray, f"{prefix}/detections", self.got["detections"].append, 50)
         self.node.create_subscription(TFMessage, "/tf", self.got["tf"].append, 50)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.got["diagnostics"].append, 50)
@@ -62,8 +71,6 @@ class Harness:
         from msg_adapters.types import RclpyTypes
 
         self.types = RclpyTypes()
-        self.classes = load_classes(root)
-        self.frames = [load_frame(root, f, self.classes) for f in list_frames(root, "0000")]
         self.use_detections = use_detections
 
     def spin_until(self, done: Callable[[], bool], timeout: float = 20.0) -> bool:
@@ -173,6 +180,8 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         assert out.header.frame_id == "camera_optical"
         assert {d.results[0].hypothesis.class_id for d in out.detections} == classes_sent
         assert h.spin_until(lambda: any(t.transforms and t.transforms[0].header.stamp.sec == 5 for t in h.got["tf"]))
+        assert h.spin_until(lambda: any(m.markers and m.markers[0].header.stamp.sec == 5 for m in h.got["markers"]))
+        assert h.spin_until(lambda: any(p.header.stamp.sec == 5 for p in h.got["per_class"]))
         # bad inputs: each is skipped, the next good frame is published
         bad = [dict(encoding="yuv422"), dict(info_size=(640, 480)), dict(odom_nan=True)]
         for i, kwargs in enumerate(bad, start=1):

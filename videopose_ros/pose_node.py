@@ -335,20 +335,24 @@ class PoseNode(Node):
             time.sleep(0.002)
 
     def _publish(self, pending: PendingFrame, poses: list[ObjectPose]) -> None:
+        """The outputs of a frame. ``~/detections`` and ``~/poses`` always; the others are built
+        only while someone subscribes (building them costs about 2.6 ms of Python per frame)."""
         header = pending.header
         types = self.types
         self.pub_detections.publish(poses_to_detection3d_array(types, header, poses, self.extents))
         self.pub_poses.publish(poses_to_pose_array(types, header, poses))
         for pose in poses:
             publisher = self.pub_per_class.get(pose.class_name)
-            if publisher is not None:
+            if publisher is not None and publisher.get_subscription_count() > 0:
                 publisher.publish(pose_to_pose_stamped(types, header, pose))
-        if self.pub_tf is not None and poses:
+        if self.pub_tf is not None and poses and self.pub_tf.get_subscription_count() > 0:
             self.pub_tf.publish(poses_to_tf_message(types, header, poses))
-        tracks = {p.track_id for p in poses}
-        self.pub_markers.publish(poses_to_marker_array(types, header, poses, self.extents,
-                                                       sorted(self._published_tracks - tracks)))
-        self._published_tracks = tracks
+        if self.pub_markers.get_subscription_count() > 0:
+            # markers of tracks that ended are deleted; while no one listens, none are sent or ended
+            tracks = {p.track_id for p in poses}
+            self.pub_markers.publish(poses_to_marker_array(types, header, poses, self.extents,
+                                                           sorted(self._published_tracks - tracks)))
+            self._published_tracks = tracks
         if self.publish_overlay and self.pub_overlay.get_subscription_count() > 0:
             picture = draw_overlay(pending.frame.rgb, pending.frame.K, poses, self.extents)
             self.pub_overlay.publish(rgb_to_image(types, picture, header))
