@@ -24,6 +24,8 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- pip only (no rosdep keys): torch, onnx, onnxscript, onnxruntime, openvino, rosbags, mcap;
+       pinned in requirements.txt, which scripts/bootstrap.sh installs -->
 
   <test_depend>python3-pytest</test_depend>
 
