@@ -9,7 +9,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,8 +48,11 @@ class LiveRun:
     diagnostics: dict[str, str] = field(default_factory=dict)
 
 
-def start_node(checkpoint: str | Path | None, boxes: str, log: Path, extra: Sequence[str] = ()) -> subprocess.Popen:
-    """``pose_node`` in its own process, its inputs remapped to the bag's topics."""
+def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
+               parameters: Mapping[str, object] | None = None) -> subprocess.Popen:
+    """``pose_node`` in its own process, its inputs remapped to the bag's topics, with these extra
+    node ``parameters`` (e.g. the backend)."""
+    extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
     command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args",
                "-r", f"image:={topics.COLOR}", "-r", f"camera_info:={topics.CAMERA_INFO}", "-r", f"odom:={topics.ODOM}",
                "-p", "input_qos:=reliable", "-p", f"use_detections:={'true' if boxes == 'gt' else 'false'}", *extra]
@@ -64,8 +67,8 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path, extra: Sequ
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
              record: bool = False, log: Path | None = None, startup_s: float = 60.0,
              parameters: Mapping[str, object] | None = None) -> LiveRun:
-    """Play ``bag`` into a fresh node (with these extra node ``parameters``, e.g. the backend) and
-    collect what it publishes."""
+    """Play ``bag`` into a fresh node (with these extra node ``parameters``) and collect what it
+    publishes."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -75,8 +78,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
 
     log = log or Path(os.devnull)
     use_large_image_transport()  # this process plays the images
-    extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
-    node_proc = start_node(checkpoint, boxes, log, extra)
+    node_proc = start_node(checkpoint, boxes, log, parameters)
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("videopose_live_replay", context=context)

@@ -48,9 +48,8 @@ def main() -> None:
     from vision_msgs.msg import Detection3DArray
 
     log = Path(args.out or "soak").with_suffix(".node.log")
-    backend = ["-p", f"backend:={args.backend}", "-p", f"precision:={args.precision}"]
-    node_proc = start_node(args.checkpoint, "gt", log, backend)  # with the large-image DDS profile
-    use_large_image_transport()  # for this process too, which plays the images
+    node_proc = start_node(args.checkpoint, "gt", log, {"backend": args.backend, "precision": args.precision})
+    use_large_image_transport()  # start_node gives the node the large-image DDS profile; this process plays
     rclpy.init()
     node = rclpy.create_node("videopose_soak")
     outputs = {"count": 0}

@@ -66,7 +66,8 @@ def checkpoint_for(config_name: str) -> Path | None:
 
 
 def bench_frames(objects: int, count: int, classes: list[str]) -> list[EngineFrame]:
-    """``count`` consecutive 640x480 frames of a synthetic scene with ``objects`` boxes each."""
+    """``count`` frames at 640x480 with ``objects`` fixed boxes each: one rendered synthetic image,
+    stamped at 30 Hz along the scene's camera path (so the memory is warped every step)."""
     width, height = INPUT_SIZE
     sequence = SyntheticSequence(SynthConfig(sequences=1, frames=count, seed=0, width=width, height=height), 0)
     frame = sequence.frame(0)

@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from bags.reader import BagError
+from videopose_ros.backends.base import BACKENDS, PRECISIONS
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.model.checkpoint import CheckpointError
 
@@ -249,8 +250,6 @@ def _export(args: argparse.Namespace) -> None:
 
 
 def _add_backend_arguments(parser: argparse.ArgumentParser) -> None:
-    from videopose_ros.backends import BACKENDS, PRECISIONS
-
     parser.add_argument("--backend", choices=BACKENDS, default="torch",
                         help="inference backend (default torch; the ONNX ones export on first use into the cache, "
                         "or take an export folder as --checkpoint)")
@@ -268,8 +267,6 @@ def _positive(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from videopose_ros.backends import BACKENDS, PRECISIONS
-
     parser = argparse.ArgumentParser(prog="videopose", description="VideoPose tools: data, training, evaluation.")
     sub = parser.add_subparsers(dest="command", required=True)
 

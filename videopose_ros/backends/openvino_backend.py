@@ -37,8 +37,7 @@ class OpenVinoBackend(ExportedBackend):
         # GIL there), is ready, so that a new object never stalls a stream.
         self._objects_model = self._read(exported.graph("objects"))
         self._objects_dynamic = self._compile(self._objects_model)
-        self._objects_static: dict[int, tuple[object, list[str]]] = {}
-        self._compiling: dict[int, Future] = {}
+        self._objects_static: dict[int, Future] = {}  # ROI count -> its static graph, compiled or compiling
         self._compiler = ThreadPoolExecutor(max_workers=1, thread_name_prefix="openvino-compile")
 
     def _read(self, path: Path) -> object:
@@ -60,19 +59,16 @@ class OpenVinoBackend(ExportedBackend):
     def _objects_for(self, rois: int) -> tuple[object, list[str]]:
         """The static graph for ``rois`` objects when compiled, else the dynamic one (and the
         static one is queued)."""
-        if rois in self._objects_static:
-            return self._objects_static[rois]
-        pending = self._compiling.get(rois)
-        if pending is None and len(self._compiling) < MAX_STATIC_GRAPHS:
-            self._compiling[rois] = self._compiler.submit(self._compile_static, rois)
-        elif pending is not None and pending.done():
-            self._objects_static[rois] = pending.result()
-            return self._objects_static[rois]
+        static = self._objects_static.get(rois)
+        if static is None and len(self._objects_static) < MAX_STATIC_GRAPHS:
+            self._objects_static[rois] = self._compiler.submit(self._compile_static, rois)
+        elif static is not None and static.done():
+            return static.result()
         return self._objects_dynamic
 
     def wait_until_compiled(self, timeout: float | None = None) -> None:
-        """Block until the queued static graphs are ready (benchmarks and tests time steady state)."""
-        for future in list(self._compiling.values()):
+        """Block until the queued static graphs are ready (benchmarks time the steady state)."""
+        for future in list(self._objects_static.values()):
             future.result(timeout)
 
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
