@@ -40,43 +40,77 @@ def bench_convert(root: str | Path, sequence: str | None = None, repeats: int = 
     }
 
 
+def _engine_ms(engine: object, inputs: list, due_s: list[float] | None,
+               stages: dict[str, list[float]] | None = None) -> list[float]:
+    """Milliseconds per engine step over ``inputs`` from a fresh memory: back to back, or each
+    step started at its time in ``due_s`` (seconds from the first), sleeping in between as the
+    node's inference thread waits for its next frame. Per-stage milliseconds go to ``stages``."""
+    engine.reset()
+    times = []
+    start = time.perf_counter()
+    for index, inputs_i in enumerate(inputs):
+        if due_s is not None:
+            time.sleep(max(0.0, start + due_s[index] - time.perf_counter()))
+        begin = time.perf_counter()
+        engine.step(inputs_i)
+        times.append(1000.0 * (time.perf_counter() - begin))
+        for name, seconds in engine.timings.items():
+            if stages is not None:
+                stages.setdefault(name, []).append(1000.0 * seconds)
+    return times
+
+
+def _median(values: list[float]) -> float:
+    return round(statistics.median(values), 2)
+
+
 def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
                backend: str = "torch", precision: str = "float32") -> dict:
     """The node end to end on a bag played at its recorded rate (frames/s out, latency from image
-    publication to pose reception) against the bare engine on the same frames and backend, in one run."""
+    publication to pose reception), against, in one run: the transport floor (the same bag into
+    ``echo_node``, which answers each image at once) and the bare engine on the same frames and
+    backend, timed both back to back and fed at the bag's rate (an engine that waits between
+    frames runs slower on this machine, so the paced time is the like-for-like one)."""
     import torch
 
-    from bags.live import latency_summary, run_live
+    from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
     from bags.reader import read_frames
     from videopose_ros.engine import PoseEstimator
 
+    frames = list(read_frames(bag))
+    if len(frames) < 2:
+        raise ValueError(f"{bag}: bench --node needs a bag of at least 2 frames, it has {len(frames)}")
+    inputs = [frame.engine_input(boxes) for frame in frames]
+    due_s = [(frame.stamp_ns - frames[0].stamp_ns) / 1e9 / rate for frame in frames]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
+    _engine_ms(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
+    getattr(engine.backend, "wait_until_compiled", lambda: None)()
+    floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE))
     run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision})
     node = latency_summary(run)
-    frames = list(read_frames(bag))
-    times = []
-    stages: dict[str, list[float]] = {}
-    for frame in frames:
-        inputs = frame.engine_input(boxes)
-        start = time.perf_counter()
-        engine.step(inputs)
-        times.append(time.perf_counter() - start)
-        for name, seconds in engine.timings.items():
-            stages.setdefault(name, []).append(seconds)
-    engine_ms = 1000.0 * statistics.median(times[3:] if len(times) > 6 else times)
-    played = len(frames) / ((frames[-1].stamp_ns - frames[0].stamp_ns) / 1e9 / rate) if len(frames) > 1 else 0.0
+    back_to_back, paced, stages = [], [], {}
+    for _ in range(2):  # alternated, so that a slow spell of the machine touches both alike
+        back_to_back += _engine_ms(engine, inputs, None)
+        paced += _engine_ms(engine, inputs, due_s, stages)
+    engine_ms, paced_ms = _median(back_to_back), _median(paced)
     size = f"{frames[0].frame.rgb.shape[1]}x{frames[0].frame.rgb.shape[0]}"
+    latency = node.get("latency_median_ms")
     return {
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "frames": len(frames),
-        "input_rate_hz": round(played, 2),
+        "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},
         "node_skipped": run.diagnostics.get("skipped"),
         # the node's own per-stage medians (from its last /diagnostics), where its latency goes
         "node_stages_median_ms": {k[len("stage_"):-len("_ms")]: v for k, v in run.diagnostics.items()
                                   if k.startswith("stage_")},
-        "engine_median_ms": round(engine_ms, 2),
+        # the same bag into a node that answers each image at once: two DDS hops and two callbacks
+        "transport_floor": {k: round(v, 2) for k, v in floor.items()},
+        "engine_median_ms": engine_ms,
+        "engine_paced_median_ms": paced_ms,
         "engine_frames_per_s": round(1000.0 / engine_ms, 2),
-        "engine_stages_median_ms": {k: round(1000.0 * statistics.median(v), 2) for k, v in stages.items()},
+        "engine_paced_stages_median_ms": {k: _median(v) for k, v in stages.items()},
         # image publication -> poses received, against the engine's own time for a frame
-        "latency_over_engine": round(node["latency_median_ms"] / engine_ms - 1.0, 3) if node.get("outputs") else None,
+        "latency_over_engine": round(latency / engine_ms - 1.0, 3) if latency else None,
+        "latency_over_paced_engine": round(latency / paced_ms - 1.0, 3) if latency else None,
+        "floor_over_paced_engine": round(floor["latency_median_ms"] / paced_ms, 3) if floor.get("outputs") else None,
     }

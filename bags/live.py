@@ -29,6 +29,9 @@ from videopose_ros.geometry import matrix_to_quat, project
 from videopose_ros.metrics import ResultsTable
 
 NODE = "pose_node"
+POSE_NODE_MODULE = "videopose_ros.pose_node"
+ECHO_NODE_MODULE = "bags.echo_node"  # the transport floor: same topics, no inference
+QUIET_S = 15.0  # the longest wait, after playback, for outputs still in inference
 RECORDED = {  # topic -> type of what --record keeps
     topics.COLOR: "sensor_msgs/msg/Image",
     topics.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
@@ -45,15 +48,29 @@ class LiveRun:
     received_at: dict[int, float] = field(default_factory=dict)  # stamp -> wall time of the output
     recorded: list[tuple[str, int, bytes]] = field(default_factory=list)
     published_at: dict[int, float] = field(default_factory=dict)  # image stamp -> wall time it was played
-    diagnostics: dict[str, str] = field(default_factory=dict)
+    diagnostics: dict[str, str] = field(default_factory=dict)  # the node's latest /diagnostics values
+    diagnostics_at: float = 0.0  # wall time they arrived
+
+    def accounted_since(self, since: float) -> bool:
+        """Whether diagnostics that arrived after ``since`` account for every image the node
+        received (processed, skipped or rejected, none in flight) and every processed frame's
+        output has arrived here."""
+        if self.diagnostics_at <= since:
+            return False
+        try:
+            counts = {k: int(self.diagnostics[k]) for k in ("received", "processed", "skipped", "rejected")}
+        except (KeyError, ValueError):
+            return False
+        return (counts["received"] == counts["processed"] + counts["skipped"] + counts["rejected"]
+                and len(self.outputs) >= counts["processed"])
 
 
 def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
-               parameters: Mapping[str, object] | None = None) -> subprocess.Popen:
-    """``pose_node`` in its own process, its inputs remapped to the bag's topics, with these extra
-    node ``parameters`` (e.g. the backend)."""
+               parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE) -> subprocess.Popen:
+    """``pose_node`` (or another node ``module`` with its interface) in its own process, its inputs
+    remapped to the bag's topics, with these extra node ``parameters`` (e.g. the backend)."""
     extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
-    command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args",
+    command = [sys.executable, "-m", module, "--ros-args",
                "-r", f"image:={topics.COLOR}", "-r", f"camera_info:={topics.CAMERA_INFO}", "-r", f"odom:={topics.ODOM}",
                "-p", "input_qos:=reliable", "-p", f"use_detections:={'true' if boxes == 'gt' else 'false'}", *extra]
     if boxes == "gt":
@@ -66,9 +83,9 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
 
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
              record: bool = False, log: Path | None = None, startup_s: float = 60.0,
-             parameters: Mapping[str, object] | None = None) -> LiveRun:
-    """Play ``bag`` into a fresh node (with these extra node ``parameters``) and collect what it
-    publishes."""
+             parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE) -> LiveRun:
+    """Play ``bag`` into a fresh node (``module``, with these extra node ``parameters``) and collect
+    what it publishes."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -78,7 +95,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
 
     log = log or Path(os.devnull)
     use_large_image_transport()  # this process plays the images
-    node_proc = start_node(checkpoint, boxes, log, parameters)
+    node_proc = start_node(checkpoint, boxes, log, parameters, module)
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("videopose_live_replay", context=context)
@@ -113,8 +130,12 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(Detection3DArray, f"/{NODE}/detections", on_detections, reliable, raw=True)
     node.create_subscription(LabelInfo, f"/{NODE}/label_info", lambda _: ready.set(), latched)
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: run.diagnostics.update(
-        {kv.key: kv.value for s in m.status if NODE in s.name for kv in s.values}), 10)
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        values = {kv.key: kv.value for s in msg.status if NODE in s.name for kv in s.values}
+        if values:
+            run.diagnostics, run.diagnostics_at = values, time.monotonic()
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
     if record:
         from importlib import import_module
 
@@ -138,12 +159,20 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
                 run.published_at[timestamp] = time.monotonic()
 
         inputs = [topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
-        play(bag, player, rate=rate, on_publish=on_publish, wait_for=inputs)
+        # only what the node takes (and what the recording keeps): a depth image it never reads
+        # would cost the player a 600 KB publish between each colour image and its detections
+        played_topics = inputs + ([topics.GT_MARKERS] if record else [])
+        play(bag, player, rate=rate, on_publish=on_publish, wait_for=inputs, topics=played_topics)
+        played = time.monotonic()
         expected = sum(1 for _ in read_frames(bag))
-        quiet_until = time.monotonic() + 15.0
-        while len(run.outputs) < expected and time.monotonic() < quiet_until:
-            time.sleep(0.1)  # the last frames are still in inference
-        time.sleep(1.2)  # one more diagnostics period
+        # the last frames may still be in inference; skipped ones never give an output, so the
+        # wait ends once fresh diagnostics account for every image (or the quiet time is up)
+        while (len(run.outputs) < expected and not run.accounted_since(played)
+               and time.monotonic() < played + QUIET_S):
+            time.sleep(0.05)
+        last_output = max(run.received_at.values(), default=played)
+        while run.diagnostics_at and run.diagnostics_at <= last_output and time.monotonic() < played + QUIET_S:
+            time.sleep(0.05)  # diagnostics that cover the last output
         player.destroy_node()
     finally:
         stop.set()

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from msg_adapters.sensors import MessageError, matrix_to_pose_msg, pose_msg_to_matrix
+from msg_adapters.sensors import MessageError, matrix_to_pose_msg, pose_msg, pose_msg_to_matrix
 from msg_adapters.types import MessageTypes
 from videopose_ros.engine import ExternalBox, ObjectPose
 
@@ -67,10 +67,20 @@ def _vector(types: MessageTypes, xyz: Sequence[float]) -> Any:
     return types.new("geometry_msgs/msg/Vector3", x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
 
 
+def _object_pose_msg(types: MessageTypes, pose: ObjectPose) -> Any:
+    """The Pose of an object from the quaternion the engine already computed (converting its
+    matrix again would cost about 0.1 ms per object and message)."""
+    return pose_msg(types, pose.translation, pose.quaternion)
+
+
 def detection3d(types: MessageTypes, header: Any, class_name: str, matrix: np.ndarray, score: float,
                 extent: Sequence[float], object_id: str) -> Any:
-    """One Detection3D: class name and score, the object->camera pose, the object's extents."""
-    pose = matrix_to_pose_msg(types, matrix)
+    """One Detection3D: class name and score, the object->camera pose (4 x 4), the object's extents."""
+    return _detection3d(types, header, class_name, matrix_to_pose_msg(types, matrix), score, extent, object_id)
+
+
+def _detection3d(types: MessageTypes, header: Any, class_name: str, pose: Any, score: float,
+                 extent: Sequence[float], object_id: str) -> Any:
     bbox = types.new("vision_msgs/msg/BoundingBox3D", center=pose, size=_vector(types, extent))
     results = [_hypothesis(types, class_name, score, pose)]
     return types.new("vision_msgs/msg/Detection3D", header=header, results=results, bbox=bbox, id=object_id)
@@ -79,8 +89,8 @@ def detection3d(types: MessageTypes, header: Any, class_name: str, matrix: np.nd
 def poses_to_detection3d_array(types: MessageTypes, header: Any, poses: Sequence[ObjectPose],
                                extents: dict[str, np.ndarray]) -> Any:
     """The node's ``~/detections``: per object class name, score, pose, extents; id = track id."""
-    detections = [detection3d(types, header, p.class_name, p.matrix, p.score, extents.get(p.class_name, (0, 0, 0)),
-                              str(p.track_id)) for p in poses]
+    detections = [_detection3d(types, header, p.class_name, _object_pose_msg(types, p), p.score,
+                               extents.get(p.class_name, (0, 0, 0)), str(p.track_id)) for p in poses]
     return types.new("vision_msgs/msg/Detection3DArray", header=header, detections=detections)
 
 
@@ -109,11 +119,11 @@ def detection3d_array_to_poses(msg: Any) -> list[LabelledPose]:
 
 def poses_to_pose_array(types: MessageTypes, header: Any, poses: Sequence[ObjectPose]) -> Any:
     return types.new("geometry_msgs/msg/PoseArray", header=header,
-                     poses=[matrix_to_pose_msg(types, p.matrix) for p in poses])
+                     poses=[_object_pose_msg(types, p) for p in poses])
 
 
 def pose_to_pose_stamped(types: MessageTypes, header: Any, pose: ObjectPose) -> Any:
-    return types.new("geometry_msgs/msg/PoseStamped", header=header, pose=matrix_to_pose_msg(types, pose.matrix))
+    return types.new("geometry_msgs/msg/PoseStamped", header=header, pose=_object_pose_msg(types, pose))
 
 
 def child_frame(pose: ObjectPose) -> str:
@@ -125,7 +135,7 @@ def poses_to_tf_message(types: MessageTypes, header: Any, poses: Sequence[Object
     """Camera optical frame (the header's frame) -> ``<class_name>_<instance>`` per object."""
     transforms = []
     for p in poses:
-        m = matrix_to_pose_msg(types, p.matrix)
+        m = _object_pose_msg(types, p)
         transform = types.new("geometry_msgs/msg/Transform",
                               translation=_vector(types, (m.position.x, m.position.y, m.position.z)),
                               rotation=m.orientation)
@@ -154,11 +164,11 @@ def poses_to_marker_array(types: MessageTypes, header: Any, poses: Sequence[Obje
     score; markers of ``stale_ids`` (objects no longer seen) are deleted."""
     markers = []
     for p in poses:
-        pose = matrix_to_pose_msg(types, p.matrix)  # messages are not shared: the text marker gets its own
+        pose = _object_pose_msg(types, p)  # messages are not shared: the text marker gets its own
         size = _vector(types, extents.get(p.class_name, (0.05,) * 3))
         markers.append(types.new("visualization_msgs/msg/Marker", header=header, ns=namespace, id=2 * p.track_id,
                                  type=1, action=0, pose=pose, scale=size, color=_colour(types, p.class_id)))
-        text_pose = matrix_to_pose_msg(types, p.matrix)
+        text_pose = _object_pose_msg(types, p)
         markers.append(types.new("visualization_msgs/msg/Marker", header=header, ns=namespace, id=2 * p.track_id + 1,
                                  type=9, action=0, pose=text_pose, scale=_vector(types, (0.0, 0.0, 0.03)),
                                  color=types.new("std_msgs/msg/ColorRGBA", r=1.0, g=1.0, b=1.0, a=1.0),

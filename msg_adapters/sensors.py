@@ -44,6 +44,18 @@ def _rows(msg: Any, bytes_per_pixel: int) -> np.ndarray:
     return padded.reshape(height, step)[:, :row]
 
 
+def image_from_cdr(raw: bytes) -> Any:
+    """An Image from its serialized (CDR) bytes, read by rosbags: the pixels stay a view of
+    ``raw``. A live node that subscribes to images raw skips rclpy's conversion of each image
+    into Python objects (about 1 ms per 640x480 frame on these cores)."""
+    from msg_adapters.typestore import bag_typestore
+
+    try:
+        return bag_typestore().deserialize_cdr(raw, "sensor_msgs/msg/Image")
+    except Exception as exc:  # rosbags raises assorted errors on truncated or foreign bytes
+        raise MessageError(f"not a serialized sensor_msgs/msg/Image ({exc.__class__.__name__}: {exc})") from exc
+
+
 def image_to_rgb(msg: Any) -> np.ndarray:
     """H x W x 3 uint8 RGB from an Image in rgb8, bgr8, rgba8, bgra8 or mono8: one pass over the
     pixels at most (an unpadded rgb8 image is a view of the message's buffer, not a copy)."""
@@ -154,15 +166,19 @@ def pose_msg_to_matrix(pose: Any) -> np.ndarray:
     return out
 
 
-def matrix_to_pose_msg(types: MessageTypes, matrix: np.ndarray) -> Any:
-    """A geometry_msgs Pose from a 4 x 4 transform (quaternion written x, y, z, w)."""
-    matrix = np.asarray(matrix, dtype=np.float64)
-    w, x, y, z = matrix_to_quat(matrix[:3, :3])
+def pose_msg(types: MessageTypes, translation: np.ndarray, quaternion: np.ndarray) -> Any:
+    """A geometry_msgs Pose from a translation (3,) and a quaternion (w, x, y, z), written x, y, z, w."""
+    w, x, y, z = (float(v) for v in quaternion)
     return types.new("geometry_msgs/msg/Pose",
-                     position=types.new("geometry_msgs/msg/Point", x=float(matrix[0, 3]), y=float(matrix[1, 3]),
-                                        z=float(matrix[2, 3])),
-                     orientation=types.new("geometry_msgs/msg/Quaternion", x=float(x), y=float(y), z=float(z),
-                                           w=float(w)))
+                     position=types.new("geometry_msgs/msg/Point", x=float(translation[0]), y=float(translation[1]),
+                                        z=float(translation[2])),
+                     orientation=types.new("geometry_msgs/msg/Quaternion", x=x, y=y, z=z, w=w))
+
+
+def matrix_to_pose_msg(types: MessageTypes, matrix: np.ndarray) -> Any:
+    """A geometry_msgs Pose from a 4 x 4 transform."""
+    matrix = np.asarray(matrix, dtype=np.float64)
+    return pose_msg(types, matrix[:3, 3], matrix_to_quat(matrix[:3, :3]))
 
 
 def odometry_to_camera_pose(msg: Any, child_to_optical: np.ndarray | None = None) -> np.ndarray:

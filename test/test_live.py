@@ -14,8 +14,9 @@ import torch
 from rosbags.highlevel import AnyReader
 
 from bags import topics
+from bags.bench import bench_node
 from bags.convert import convert_sequence
-from bags.live import latency_summary, run_live, score_live, write_recording
+from bags.live import LiveRun, latency_summary, run_live, score_live, write_recording
 from bags.player import play
 from bags.reader import read_frames
 from bags.replay import replay
@@ -81,14 +82,50 @@ def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain:
     assert set(clocks) == {f.stamp_ns for f in frames}
 
 
-@pytest.mark.slow
-def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path, tmp_path: Path, domain: None) -> None:
+def _tiny_checkpoint(root: Path, path: Path) -> Path:
     torch.manual_seed(0)
     model = VideoPose(TINY)
     torch.nn.init.normal_(model.heads.rot_out.weight, std=0.3)
-    checkpoint = tmp_path / "tiny.pt"
+    save_checkpoint(path, model, load_classes(root))
+    return path
+
+
+def test_a_live_run_ends_once_the_diagnostics_account_for_every_image() -> None:
+    run = LiveRun(outputs={1: [], 2: []})
+    run.diagnostics = {"received": "3", "processed": "2", "skipped": "1", "rejected": "0"}
+    run.diagnostics_at = 10.0
+    assert run.accounted_since(9.0)
+    assert not run.accounted_since(10.0)  # sent before playback ended: images may still come
+    run.diagnostics["processed"] = "1"
+    assert not run.accounted_since(9.0)  # 3 received, 2 accounted for: one is still in inference
+    run.diagnostics.update(processed="3", skipped="0")
+    assert not run.accounted_since(9.0)  # 3 published, 2 arrived here: one is still on its way
+    run.diagnostics = {}
+    assert not run.accounted_since(9.0)  # a node without diagnostics
+
+
+@pytest.mark.slow
+def test_bench_node_reports_the_node_its_transport_floor_and_the_engine(bag: Path, synthetic_root: Path,
+                                                                        tmp_path: Path, domain: None) -> None:
+    checkpoint = _tiny_checkpoint(synthetic_root, tmp_path / "tiny.pt")
+    report = bench_node(bag, checkpoint, rate=0.5)
+    frames = len(list(read_frames(bag)))
+    assert report["frames"] == frames and report["input_rate_hz"] == pytest.approx(15.0, rel=0.01)
+    assert report["transport_floor"]["outputs"] == frames  # the echo node answers every image
+    assert report["node"]["outputs"] + int(report["node_skipped"]) == frames  # published or counted as skipped
+    from videopose_ros.pose_node import NODE_STAGES
+
+    assert set(report["node_stages_median_ms"]) == set(NODE_STAGES)
+    latency, paced = report["node"]["latency_median_ms"], report["engine_paced_median_ms"]
+    assert report["latency_over_paced_engine"] == pytest.approx(latency / paced - 1.0, abs=2e-3)
+    assert report["floor_over_paced_engine"] == pytest.approx(
+        report["transport_floor"]["latency_median_ms"] / paced, abs=2e-3)
+
+
+@pytest.mark.slow
+def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path, tmp_path: Path, domain: None) -> None:
+    checkpoint = _tiny_checkpoint(synthetic_root, tmp_path / "tiny.pt")
     classes = load_classes(synthetic_root)
-    save_checkpoint(checkpoint, model, classes)
     run = run_live(bag, checkpoint, boxes="gt", rate=0.2, record=True, log=tmp_path / "node.log")
     live = score_live(bag, run, classes)
     offline = replay([bag], PoseEstimator.from_checkpoint(checkpoint), boxes="gt", progress=False)

@@ -25,6 +25,7 @@ from msg_adapters.sensors import (
     camera_info_to_model,
     camera_pose_to_odometry,
     depth_to_metres,
+    image_from_cdr,
     image_to_rgb,
     metres_to_depth_image,
     model_to_camera_info,
@@ -206,6 +207,20 @@ def test_rosbags_bytes_read_by_rclpy_and_back() -> None:
         assert via_rclpy == ours
         again = store.deserialize_cdr(serialize_message(ours), name)  # rclpy's bytes read by rosbags
         assert bytes(store.serialize_cdr(again, name)) == bytes(raw)
+
+
+def test_an_image_serialized_by_rclpy_is_read_from_its_bytes_by_rosbags() -> None:
+    from rclpy.serialization import serialize_message
+
+    rgb = _rgb(48, 64)
+    for encoding in ("rgb8", "bgr8"):
+        sent = rgb_to_image(RclpyTypes(), rgb, header(RclpyTypes(), 1_700_000_000_500_000_000, "cam"), encoding)
+        msg = image_from_cdr(serialize_message(sent))
+        assert (stamp_ns(msg.header), msg.header.frame_id, msg.encoding) == (1_700_000_000_500_000_000, "cam", encoding)
+        np.testing.assert_array_equal(image_to_rgb(msg), rgb)
+    raw = serialize_message(sent)
+    with pytest.raises(MessageError, match="not a serialized sensor_msgs/msg/Image"):
+        image_from_cdr(raw[: len(raw) // 2])  # cut short: the pixel data is missing
 
 
 def test_detection3d_array_and_tf_message_travel_over_dds() -> None:

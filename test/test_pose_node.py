@@ -186,6 +186,7 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         bad = [dict(encoding="yuv422"), dict(info_size=(640, 480)), dict(odom_nan=True)]
         for i, kwargs in enumerate(bad, start=1):
             h.send(i % len(h.frames), stamp + i * second // 30, **kwargs)
+        h.pub_image.publish(b"\x00\x01\x00\x00" + b"\xff" * 7)  # bytes that are no Image at all
         h.spin_until(lambda: bool(h.outputs_at(stamp + 3 * second // 30)), timeout=10)
         assert not h.outputs_at(stamp + second // 30) and not h.outputs_at(stamp + 2 * second // 30)
         assert h.outputs_at(stamp + 3 * second // 30)  # odometry NaN: published with identity motion
@@ -233,6 +234,7 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
     log = _run(checkpoint, synthetic_root, tmp_path, True, body)
     assert "image at 1.000 s skipped: no camera_info" in log or "no camera_info" in log
     assert "unsupported image encoding 'yuv422'" in log
+    assert "image rejected: not a serialized sensor_msgs/msg/Image" in log
     assert "unknown class '999_unicorn'" in log
     assert "camera_info says 640x480" in log
     assert "odometry rejected" in log

@@ -226,9 +226,10 @@ class PoseEstimator:
         self.memory.update(track_ids, class_ids, new_state)
         rotations = quat_to_matrix(pose.quaternion.double()).cpu().numpy()
         translations = pose.translation.double().cpu().numpy()
+        quaternions = matrix_to_quat(rotations)  # w >= 0, consistent with the matrices
         image_boxes = scale_pixels(boxes, 1.0 / sx, 1.0 / sy)
         out = [
-            ObjectPose(int(c), self.classes[int(c) - 1], int(t), rotations[i], matrix_to_quat(rotations[i]),
+            ObjectPose(int(c), self.classes[int(c) - 1], int(t), rotations[i], quaternions[i],
                        translations[i], image_boxes[i], float(scores[i]))
             for i, (c, t) in enumerate(zip(class_ids, track_ids, strict=True))
         ]
