@@ -96,7 +96,8 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     size = f"{frames[0].frame.rgb.shape[1]}x{frames[0].frame.rgb.shape[0]}"
     latency = node.get("latency_median_ms")
     return {
-        "bag": str(bag), "input": size, "backend": backend, "precision": precision, "frames": len(frames),
+        "bag": str(bag), "input": size, "backend": backend, "precision": precision, "boxes": boxes,
+        "frames": len(frames),
         "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},
         "node_skipped": run.diagnostics.get("skipped"),

@@ -65,6 +65,13 @@ class LiveRun:
                 and len(self.outputs) >= counts["processed"])
 
 
+def node_inputs(boxes: str) -> list[str]:
+    """The bag topics that the node takes: images, camera_info, odometry, and the ground-truth
+    boxes as detections when ``boxes`` is "gt". Only these are played: a depth image the node
+    never reads would cost the player a 600 KB publish between each colour image and its boxes."""
+    return [topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
+
+
 def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
                parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE) -> subprocess.Popen:
     """``pose_node`` (or another node ``module`` with its interface) in its own process, its inputs
@@ -158,10 +165,8 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
             if topic == topics.COLOR:
                 run.published_at[timestamp] = time.monotonic()
 
-        inputs = [topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
-        # only what the node takes (and what the recording keeps): a depth image it never reads
-        # would cost the player a 600 KB publish between each colour image and its detections
-        played_topics = inputs + ([topics.GT_MARKERS] if record else [])
+        inputs = node_inputs(boxes)
+        played_topics = inputs + ([topics.GT_MARKERS] if record else [])  # and what the recording keeps
         play(bag, player, rate=rate, on_publish=on_publish, wait_for=inputs, topics=played_topics)
         played = time.monotonic()
         expected = sum(1 for _ in read_frames(bag))

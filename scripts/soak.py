@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bags.live import start_node
+from bags.live import node_inputs, start_node
 from bags.player import play
 from videopose_ros.dds import use_large_image_transport
 
@@ -70,7 +70,8 @@ def main() -> None:
     threading.Thread(target=spin, daemon=True).start()
     time.sleep(8.0)  # the node loads its model
     player = rclpy.create_node("videopose_soak_player")
-    playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop), daemon=True)
+    playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop, topics=node_inputs("gt")),
+                               daemon=True)
     start = time.monotonic()
     playing.start()
     samples = []

@@ -99,6 +99,21 @@ def test_tracks_keep_their_ids_and_memory_changes_the_output(synthetic_root: Pat
     assert any(not np.allclose(alone[c], first[c]) for c in alone)
 
 
+def test_a_warmed_up_engine_streams_as_a_fresh_one(synthetic_root: Path, model: VideoPose) -> None:
+    classes = load_classes(synthetic_root)
+    frames = _frames(synthetic_root, classes)
+    fresh, warmed = PoseEstimator(model, classes), PoseEstimator(model, classes)
+    warmed.warm_up(max_objects=3)
+    assert warmed.stats.frames == 0 and not warmed.memory.tracks
+    for i, frame in enumerate(frames):
+        inputs = EngineFrame(frame.rgb, frame.K, i / 30, frame.camera_pose, _external(frame, classes))
+        expected, got = fresh.step(inputs), warmed.step(inputs)
+        assert [(p.class_id, p.track_id) for p in got] == [(p.class_id, p.track_id) for p in expected]
+        for a, b in zip(got, expected, strict=True):
+            np.testing.assert_allclose(a.translation, b.translation, atol=1e-6)
+    assert warmed.stats.frames == len(frames) and sum(warmed.stats.resets.values()) == 0
+
+
 def test_memory_resets_on_backward_stamps_gaps_and_request(synthetic_root: Path, model: VideoPose) -> None:
     classes = load_classes(synthetic_root)
     frame = _frames(synthetic_root, classes)[0]

@@ -45,8 +45,8 @@ def _bench(args: argparse.Namespace) -> None:
 
         from bags.bench import bench_convert, bench_node
 
-        report = ({"node": bench_node(args.node, args.checkpoint, rate=args.rate, backend=args.backend,
-                                      precision=args.precision)} if args.node else
+        report = ({"node": bench_node(args.node, args.checkpoint, boxes=args.boxes, rate=args.rate,
+                                      backend=args.backend, precision=args.precision)} if args.node else
                   {"convert": bench_convert(args.convert, repeats=args.repeats)})
         text = json.dumps(report, indent=2)
         print(text)
@@ -404,7 +404,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     bench.add_argument("--out", default=None, help="also write the JSON to this file")
     bench.add_argument("--node", metavar="BAG", help="instead: pose_node end to end on BAG (played at its rate) "
-                       "against the bare engine on the same frames (JSON)")
+                       "against its transport floor and the bare engine on the same frames (JSON)")
+    bench.add_argument("--boxes", choices=("gt", "predicted"), default="gt",
+                       help="--node: ROIs from the bag's ground-truth boxes sent as detections (default), or from "
+                       "the label head as the node does without a detector")
     bench.add_argument("--checkpoint", help="--node: model checkpoint (default: the shipped temporal model)")
     bench.add_argument("--rate", type=float, default=1.0, help="--node: playback speed factor (default 1)")
     bench.add_argument("--backends", nargs="*", metavar="BACKEND[:PRECISION]",

@@ -141,6 +141,28 @@ class PoseEstimator:
         self._last_stamp = None
         self.stats.resets[reason] += 1
 
+    def warm_up(self, max_objects: int = 5) -> None:
+        """One step per ROI count from 1 to ``max_objects`` on a blank frame, then forget them
+        (memory, stamps, stats): a runtime's first runs allocate, and OpenVINO compiles a graph
+        per ROI count, which would otherwise slow a live stream's first frames (measured on
+        OpenVINO: 0.4 s for the first frame, and 19 of the first 25 frames at 30 Hz skipped)."""
+        cfg = self.backend.config
+        h, w = cfg.input_height, cfg.input_width
+        blank = np.zeros((h, w, 3), dtype=np.uint8)
+        K = np.array([[float(w), 0.0, w / 2], [0.0, float(w), h / 2], [0.0, 0.0, 1.0]])
+        side = min(h, w) / 4
+        frames = [EngineFrame(blank, K, 0.0, np.eye(4), [
+            ExternalBox(self.classes[i % len(self.classes)], np.array([2.0 * i, 0.0, 2.0 * i + side, side]))
+            for i in range(count)]) for count in range(1, max_objects + 1)]
+        for frame in frames:
+            self.step(frame)
+        getattr(self.backend, "wait_until_compiled", lambda: None)()
+        for frame in frames:  # the first run of each compiled graph allocates too
+            self.step(frame)
+        self.memory.reset()
+        self._last_stamp, self._last_logits, self._last_labels = None, None, None
+        self.stats = EngineStats()
+
     def _check_time(self, stamp: float) -> None:
         last = self._last_stamp
         if last is not None and stamp < last:

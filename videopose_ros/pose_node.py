@@ -27,6 +27,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import CameraInfo, Image
 from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
@@ -62,7 +63,7 @@ THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
 UNPAIRED_WINDOW_NS = 500_000_000  # an image this far in time from the newest one stops waiting
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
-GIL_SWITCH_S = 0.0001
+GIL_SWITCH_S = 0.0005
 
 
 @dataclass
@@ -100,6 +101,8 @@ class PoseNode(Node):
                                                                         max_gap_s=p["max_gap_s"]),
                                                     backend=p["backend"], precision=p["precision"],
                                                     threads=p["threads"] or None)
+        self.engine.warm_up(p["warm_up_objects"])
+        image_from_cdr(serialize_message(Image()))  # builds rosbags' type store now, not on the first image (0.2 s)
         self.classes = self.engine.classes
         self.report = set(p["classes"]) if p["classes"] else set(self.classes)
         unknown = self.report - set(self.classes)
@@ -180,6 +183,10 @@ class PoseNode(Node):
         self.declare_parameter("threads", 0, ParameterDescriptor(
             description="inference threads; 0: the cores this process may use", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
+        self.declare_parameter("warm_up_objects", 5, ParameterDescriptor(
+            description="at start, run the model once per object count up to this on a blank frame (OpenVINO "
+            "compiles a graph per count), so that the first frames are not slow; 0: no warm-up", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=32, step=1)]))
         self.declare_parameter("classes", [""], ParameterDescriptor(
             description="class names to report; empty: all", read_only=True))
         number("min_score", 0.0, 0.0, 1.0, "objects scoring less are not reported")
@@ -202,9 +209,9 @@ class PoseNode(Node):
 
     def _params(self) -> dict:
         p = {name: self.get_parameter(name).value for name in (
-            "checkpoint", "device", "backend", "precision", "threads", "classes", "min_score", "sync_tolerance_s",
-            "max_gap_s", "odom_extrinsic",
-            "input_qos", "rectified", "use_detections", "per_class_topics", "publish_tf", "publish_overlay")}
+            "checkpoint", "device", "backend", "precision", "threads", "warm_up_objects", "classes", "min_score",
+            "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
+            "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         check_choice("parameter backend", p["backend"], BACKENDS)
         check_choice("parameter precision", p["precision"], PRECISIONS)
