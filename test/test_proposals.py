@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -54,6 +55,39 @@ def test_diagonal_pixels_are_one_component_and_max_per_class_keeps_the_best() ->
     assert sorted(p.area for p in found) == [6, 16]
     best = label_proposals(_logits(label, confidence), min_area=1, max_per_class=1)
     assert len(best) == 1 and best[0].area == 16
+
+
+def _reference_proposals(logits: torch.Tensor, min_area: int) -> list[tuple[int, int, tuple, float]]:
+    """The definition, computed the direct way: the softmax everywhere, every class's components
+    over the whole image."""
+    probabilities = torch.softmax(logits, dim=0).numpy()
+    labels = logits.numpy().argmax(axis=0)
+    out = []
+    for class_id in range(1, logits.shape[0]):
+        count, components, stats, _ = cv2.connectedComponentsWithStats((labels == class_id).astype(np.uint8),
+                                                                       connectivity=8)
+        for index in range(1, count):
+            x, y, w, h, area = (int(v) for v in stats[index])
+            if area >= min_area:
+                box = (x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5)
+                out.append((class_id, area, box, float(probabilities[class_id][components == index].mean())))
+    return sorted(out)
+
+
+@pytest.mark.parametrize("channels_last", [False, True])
+def test_proposals_agree_with_the_direct_computation_on_noisy_maps(channels_last: bool) -> None:
+    generator = torch.Generator().manual_seed(11)
+    # smooth blobs of a few classes over a noisy background: many components, some tiny
+    logits = torch.nn.functional.interpolate(torch.randn(1, NUM_CLASSES + 1, 15, 20, generator=generator) * 3,
+                                             size=(120, 160), mode="bilinear")[0]
+    logits += 0.7 * torch.randn(logits.shape, generator=generator)
+    if channels_last:  # as the exported backends hand the maps over
+        logits = logits.permute(1, 2, 0).contiguous().permute(2, 0, 1)
+    expected = _reference_proposals(logits, min_area=5)
+    found = sorted((p.class_id, p.area, tuple(p.box), p.score) for p in label_proposals(logits, min_area=5))
+    assert len(expected) > 20 and len({e[0] for e in expected}) > 5
+    assert [f[:3] for f in found] == [e[:3] for e in expected]
+    np.testing.assert_allclose([f[3] for f in found], [e[3] for e in expected], rtol=1e-5)
 
 
 def test_background_only_gives_no_proposal_and_bad_shapes_are_refused() -> None:
