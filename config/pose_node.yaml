@@ -8,7 +8,7 @@
                                # openvino + bfloat16 is the fastest on CPUs with AMX / AVX-512 BF16 (README)
     precision: float32         # float32, bfloat16 (torch autocast, OpenVINO's bf16 hint) or int8 (ONNX backends)
     threads: 0                 # inference threads; 0: the cores this process may use
-    warm_up_objects: 10        # at start, one run per object count up to this on a blank frame; 0: none
+    warm_up_objects: 5         # at start, one run per object count up to this on a blank frame (OpenVINO: 45 MB each); 0: none
     classes: [""]              # class names to report; [""] = all
     min_score: 0.0             # objects scoring less are not reported
     sync_tolerance_s: 0.01     # largest image / camera_info / detections stamp difference paired

@@ -141,7 +141,7 @@ class PoseEstimator:
         self._last_stamp = None
         self.stats.resets[reason] += 1
 
-    def warm_up(self, max_objects: int = 10) -> None:
+    def warm_up(self, max_objects: int = 5) -> None:
         """One step per ROI count from 1 to ``max_objects`` on a blank frame, then forget them
         (memory, stamps, stats): a runtime's first runs allocate, and OpenVINO compiles a graph
         per ROI count, which would otherwise slow a live stream's first frames (measured on

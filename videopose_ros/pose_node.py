@@ -183,9 +183,10 @@ class PoseNode(Node):
         self.declare_parameter("threads", 0, ParameterDescriptor(
             description="inference threads; 0: the cores this process may use", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
-        self.declare_parameter("warm_up_objects", 10, ParameterDescriptor(
+        self.declare_parameter("warm_up_objects", 5, ParameterDescriptor(
             description="at start, run the model once per object count up to this on a blank frame (OpenVINO "
-            "compiles a graph per count), so that the first frames are not slow; 0: no warm-up", read_only=True,
+            "compiles a graph of about 45 MB per count), so that the first frames are not slow; 0: no warm-up",
+            read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=32, step=1)]))
         self.declare_parameter("classes", [""], ParameterDescriptor(
             description="class names to report; empty: all", read_only=True))
