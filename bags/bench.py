@@ -48,14 +48,14 @@ def _engine_ms(engine: object, inputs: list, due_s: list[float] | None,
     engine.reset()
     times = []
     start = time.perf_counter()
-    for index, inputs_i in enumerate(inputs):
+    for index, frame in enumerate(inputs):
         if due_s is not None:
             time.sleep(max(0.0, start + due_s[index] - time.perf_counter()))
         begin = time.perf_counter()
-        engine.step(inputs_i)
+        engine.step(frame)
         times.append(1000.0 * (time.perf_counter() - begin))
-        for name, seconds in engine.timings.items():
-            if stages is not None:
+        if stages is not None:
+            for name, seconds in engine.timings.items():
                 stages.setdefault(name, []).append(1000.0 * seconds)
     return times
 

@@ -32,6 +32,7 @@ NODE = "pose_node"
 POSE_NODE_MODULE = "videopose_ros.pose_node"
 ECHO_NODE_MODULE = "bags.echo_node"  # the transport floor: same topics, no inference
 QUIET_S = 15.0  # the longest wait, after playback, for outputs still in inference
+SETTLE_S = 0.5  # diagnostics count as final once sent this long after the last image was played
 RECORDED = {  # topic -> type of what --record keeps
     topics.COLOR: "sensor_msgs/msg/Image",
     topics.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
@@ -137,6 +138,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(Detection3DArray, f"/{NODE}/detections", on_detections, reliable, raw=True)
     node.create_subscription(LabelInfo, f"/{NODE}/label_info", lambda _: ready.set(), latched)
+
     def on_diagnostics(msg: DiagnosticArray) -> None:
         values = {kv.key: kv.value for s in msg.status if NODE in s.name for kv in s.values}
         if values:
@@ -172,7 +174,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
         expected = sum(1 for _ in read_frames(bag))
         # the last frames may still be in inference; skipped ones never give an output, so the
         # wait ends once fresh diagnostics account for every image (or the quiet time is up)
-        while (len(run.outputs) < expected and not run.accounted_since(played)
+        while (len(run.outputs) < expected and not run.accounted_since(played + SETTLE_S)
                and time.monotonic() < played + QUIET_S):
             time.sleep(0.05)
         last_output = max(run.received_at.values(), default=played)
