@@ -84,7 +84,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     due_s = [(frame.stamp_ns - frames[0].stamp_ns) / 1e9 / rate for frame in frames]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
     _engine_ms(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
-    getattr(engine.backend, "wait_until_compiled", lambda: None)()
+    engine.backend.wait_until_compiled()
     floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE))
     run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision})
     node = latency_summary(run)

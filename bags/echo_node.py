@@ -14,6 +14,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from vision_msgs.msg import Detection2DArray, Detection3DArray, LabelInfo
 
 from msg_adapters.sensors import image_from_cdr
+from msg_adapters.types import RclpyTypes, header, stamp_ns
 
 NAME = "pose_node"  # answers where the live replay listens for pose_node
 
@@ -22,6 +23,7 @@ class EchoNode(Node):
     def __init__(self) -> None:
         super().__init__(NAME, allow_undeclared_parameters=True,
                          automatically_declare_parameters_from_overrides=True)  # takes pose_node's -p
+        self.types = RclpyTypes()
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.output = self.create_publisher(Detection3DArray, "~/detections", 10)
         self.create_subscription(Image, "image", self._on_image, reliable, raw=True)  # read as pose_node reads it
@@ -32,11 +34,8 @@ class EchoNode(Node):
         self.create_publisher(LabelInfo, "~/label_info", latched).publish(LabelInfo())  # "ready"
 
     def _on_image(self, raw: bytes) -> None:
-        header = image_from_cdr(raw).header
-        answer = Detection3DArray()
-        answer.header.stamp.sec, answer.header.stamp.nanosec = header.stamp.sec, header.stamp.nanosec
-        answer.header.frame_id = header.frame_id
-        self.output.publish(answer)
+        received = image_from_cdr(raw).header
+        self.output.publish(Detection3DArray(header=header(self.types, stamp_ns(received), received.frame_id)))
 
 
 def main(argv: list[str] | None = None) -> None:

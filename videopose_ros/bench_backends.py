@@ -86,7 +86,7 @@ def bench_case(engine: PoseEstimator, objects: int, repeats: int, warmup: int) -
     totals: list[float] = []
     stages: dict[str, list[float]] = {name: [] for name in STAGES}
     for i, frame in enumerate(frames):
-        if i == warmup and hasattr(engine.backend, "wait_until_compiled"):
+        if i == warmup:
             engine.backend.wait_until_compiled()  # time the steady state, not the first-use compiles
         start = time.perf_counter()
         engine.step(frame)

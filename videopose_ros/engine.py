@@ -156,7 +156,7 @@ class PoseEstimator:
             for i in range(count)]) for count in range(1, max_objects + 1)]
         for frame in frames:
             self.step(frame)
-        getattr(self.backend, "wait_until_compiled", lambda: None)()
+        self.backend.wait_until_compiled()
         for frame in frames:  # the first run of each compiled graph allocates too
             self.step(frame)
         self.memory.reset()

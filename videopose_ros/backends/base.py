@@ -34,6 +34,9 @@ class InferenceBackend(Protocol):
     def objects(self, maps: FrameMaps, rois: Rois, K: torch.Tensor, camera_pose: torch.Tensor,
                 state: TemporalState | None) -> tuple[PoseOutput, TemporalState]: ...
 
+    def wait_until_compiled(self) -> None:
+        """Block until graphs compiled in the background are ready (OpenVINO's per-count ones)."""
+
 
 def available_cores() -> int:
     """CPU cores this process may run on (its affinity mask, which containers and taskset narrow)."""

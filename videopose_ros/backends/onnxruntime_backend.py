@@ -34,6 +34,9 @@ class OnnxRuntimeBackend(ExportedBackend):
                 raise unloadable(path, self.name, exc) from exc
         self._outputs = {graph: [o.name for o in s.get_outputs()] for graph, s in self._sessions.items()}
 
+    def wait_until_compiled(self) -> None:
+        """onnxruntime compiles nothing in the background."""
+
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         values = self._sessions[graph].run(None, feeds)
         return dict(zip(self._outputs[graph], values, strict=True))

@@ -42,6 +42,9 @@ class TorchBackend:
         self.config = self.model.config
         self.has_memory = bool(self.model.temporal.has_memory)
 
+    def wait_until_compiled(self) -> None:
+        """Nothing compiles in the background in eager torch."""
+
     def _autocast(self) -> AbstractContextManager[object]:
         if self.precision == "bfloat16":
             return torch.autocast(self.device.type, dtype=torch.bfloat16)
