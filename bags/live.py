@@ -33,6 +33,7 @@ POSE_NODE_MODULE = "videopose_ros.pose_node"
 ECHO_NODE_MODULE = "bags.echo_node"  # the transport floor: same topics, no inference
 QUIET_S = 15.0  # the longest wait, after playback, for outputs still in inference
 SETTLE_S = 0.5  # diagnostics count as final once sent this long after the last image was played
+DIAGNOSTICS_S = 2.5  # pose_node publishes /diagnostics every second: the longest wait for the next one
 RECORDED = {  # topic -> type of what --record keeps
     topics.COLOR: "sensor_msgs/msg/Image",
     topics.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
@@ -178,8 +179,9 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
                and time.monotonic() < played + QUIET_S):
             time.sleep(0.05)
         last_output = max(run.received_at.values(), default=played)
-        while run.diagnostics_at and run.diagnostics_at <= last_output and time.monotonic() < played + QUIET_S:
-            time.sleep(0.05)  # diagnostics that cover the last output
+        covered_by = min(last_output + DIAGNOSTICS_S, played + QUIET_S)
+        while run.diagnostics_at <= last_output and time.monotonic() < covered_by:
+            time.sleep(0.05)  # diagnostics that cover the last output (none may have arrived yet)
         player.destroy_node()
     finally:
         stop.set()
