@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import bisect
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from bags.convert import convert_sequence
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
@@ -40,24 +44,44 @@ def bench_convert(root: str | Path, sequence: str | None = None, repeats: int = 
     }
 
 
-def _engine_ms(engine: object, inputs: list, due_s: list[float] | None,
-               stages: dict[str, list[float]] | None = None) -> list[float]:
-    """Milliseconds per engine step over ``inputs`` from a fresh memory: back to back, or each
-    step started at its time in ``due_s`` (seconds from the first), sleeping in between as the
-    node's inference thread waits for its next frame. Per-stage milliseconds go to ``stages``."""
+@dataclass
+class EnginePass:
+    """One pass of the bare engine over a bag's frames."""
+
+    step_ms: list[float] = field(default_factory=list)  # each step's own time
+    latency_ms: list[float] = field(default_factory=list)  # paced: from the frame's due time to its poses
+    skipped: int = 0  # paced: frames passed over because a newer one was due when a step ended
+
+
+def _engine_pass(engine: object, inputs: list, due_s: list[float] | None,
+                 stages: dict[str, list[float]] | None = None) -> EnginePass:
+    """The engine over ``inputs`` from a fresh memory: back to back, or fed at the times in
+    ``due_s`` (seconds from the first) with the node's policy, sleeping until a frame is due and,
+    when a step ends after later frames came due, taking the newest and skipping the rest. The
+    paced latency is then the bare engine's "stamp to poses" at the node's input rate, waiting
+    included. Per-stage milliseconds go to ``stages``."""
     engine.reset()
-    times = []
+    out = EnginePass()
     start = time.perf_counter()
-    for index, frame in enumerate(inputs):
+    index = 0
+    while index < len(inputs):
         if due_s is not None:
+            newest_due = bisect.bisect_right(due_s, time.perf_counter() - start) - 1
+            if newest_due > index:
+                out.skipped += newest_due - index
+                index = newest_due
             time.sleep(max(0.0, start + due_s[index] - time.perf_counter()))
         begin = time.perf_counter()
-        engine.step(frame)
-        times.append(1000.0 * (time.perf_counter() - begin))
+        engine.step(inputs[index])
+        end = time.perf_counter()
+        out.step_ms.append(1000.0 * (end - begin))
+        if due_s is not None:
+            out.latency_ms.append(1000.0 * (end - start - due_s[index]))
         if stages is not None:
             for name, seconds in engine.timings.items():
                 stages.setdefault(name, []).append(1000.0 * seconds)
-    return times
+        index += 1
+    return out
 
 
 def _median(values: list[float]) -> float:
@@ -67,15 +91,18 @@ def _median(values: list[float]) -> float:
 def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
                backend: str = "torch", precision: str = "float32") -> dict:
     """The node end to end on a bag played at its recorded rate (frames/s out, latency from image
-    publication to pose reception), against, in one run: the transport floor (the same bag into
+    publication to the node's publication of the poses, and to their arrival one hop further; see
+    ``bags.live.latency_summary``), against, in one run: the transport floor (the same bag into
     ``echo_node``, which answers each image at once) and the bare engine on the same frames and
-    backend, timed both back to back and fed at the bag's rate (an engine that waits between
-    frames runs slower on this machine, so the paced time is the like-for-like one)."""
+    backend, timed back to back and fed at the bag's rate with the node's newest-frame-wins policy
+    (an engine that waits between frames runs slower on this machine, and at a high rate a frame
+    waits for the previous one, so the paced latency is the like-for-like one)."""
     import torch
 
     from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
     from bags.reader import read_frames
     from videopose_ros.engine import PoseEstimator
+    from videopose_ros.machine import machine_info
 
     frames = list(read_frames(bag))
     if len(frames) < 2:
@@ -83,19 +110,24 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     inputs = [frame.engine_input(boxes) for frame in frames]
     due_s = [(frame.stamp_ns - frames[0].stamp_ns) / 1e9 / rate for frame in frames]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
-    _engine_ms(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
+    _engine_pass(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
     engine.backend.wait_until_compiled()
     floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE))
     run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision})
     node = latency_summary(run)
-    back_to_back, paced, stages = [], [], {}
+    back_to_back, paced, stages = EnginePass(), EnginePass(), {}
     for _ in range(2):  # alternated, so that a slow spell of the machine touches both alike
-        back_to_back += _engine_ms(engine, inputs, None)
-        paced += _engine_ms(engine, inputs, due_s, stages)
-    engine_ms, paced_ms = _median(back_to_back), _median(paced)
+        back_to_back.step_ms += _engine_pass(engine, inputs, None).step_ms
+        one = _engine_pass(engine, inputs, due_s, stages)
+        paced.step_ms += one.step_ms
+        paced.latency_ms += one.latency_ms
+        paced.skipped += one.skipped
+    engine_ms, paced_ms, paced_latency = (_median(back_to_back.step_ms), _median(paced.step_ms),
+                                          _median(paced.latency_ms))
     size = f"{frames[0].frame.rgb.shape[1]}x{frames[0].frame.rgb.shape[0]}"
     latency = node.get("latency_median_ms")
     return {
+        "machine": machine_info(),
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "boxes": boxes,
         "frames": len(frames),
         "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
@@ -104,14 +136,22 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
         # the node's own per-stage medians (from its last /diagnostics), where its latency goes
         "node_stages_median_ms": {k[len("stage_"):-len("_ms")]: v for k, v in run.diagnostics.items()
                                   if k.startswith("stage_")},
-        # the same bag into a node that answers each image at once: two DDS hops and two callbacks
+        # the same bag into a node that answers each image at once: one DDS hop and a callback to
+        # its publication, two hops and two callbacks to the delivery
         "transport_floor": {k: round(v, 2) for k, v in floor.items()},
+        # the bare engine: back to back (step time), and fed at the bag's rate as the node is fed
+        # (step time; latency from each frame's due time, waiting for the previous step included)
         "engine_median_ms": engine_ms,
-        "engine_paced_median_ms": paced_ms,
         "engine_frames_per_s": round(1000.0 / engine_ms, 2),
+        "engine_paced_median_ms": paced_ms,
+        "engine_paced_latency_median_ms": paced_latency,
+        "engine_paced_latency_p95_ms": round(float(np.percentile(paced.latency_ms, 95)), 2),
+        "engine_paced_skipped": paced.skipped,  # over both paced passes
         "engine_paced_stages_median_ms": {k: _median(v) for k, v in stages.items()},
-        # image publication -> poses received, against the engine's own time for a frame
+        # the node's latency (image publication -> poses published) against the engine's step time
+        # back to back, and against the paced engine's latency: the like-for-like comparison
         "latency_over_engine": round(latency / engine_ms - 1.0, 3) if latency else None,
-        "latency_over_paced_engine": round(latency / paced_ms - 1.0, 3) if latency else None,
-        "floor_over_paced_engine": round(floor["latency_median_ms"] / paced_ms, 3) if floor.get("outputs") else None,
+        "latency_over_paced_engine": round(latency / paced_latency - 1.0, 3) if latency else None,
+        "floor_over_paced_engine": (round(floor["latency_median_ms"] / paced_latency, 3)
+                                    if floor.get("outputs") else None),
     }

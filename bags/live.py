@@ -47,9 +47,12 @@ RECORDED = {  # topic -> type of what --record keeps
 @dataclass
 class LiveRun:
     outputs: dict[int, list] = field(default_factory=dict)  # image stamp -> LabelledPose list
-    received_at: dict[int, float] = field(default_factory=dict)  # stamp -> wall time of the output
+    received_at: dict[int, float] = field(default_factory=dict)  # stamp -> time.monotonic() of the output
     recorded: list[tuple[str, int, bytes]] = field(default_factory=list)
-    published_at: dict[int, float] = field(default_factory=dict)  # image stamp -> wall time it was played
+    # for latencies, image stamp -> system clock (ns; DDS stamps its samples with it) when:
+    played_ns: dict[int, int] = field(default_factory=dict)  # the player was about to publish the image
+    published_ns: dict[int, int] = field(default_factory=dict)  # the node wrote its output (DDS source time)
+    delivered_ns: dict[int, int] = field(default_factory=dict)  # the output arrived here
     diagnostics: dict[str, str] = field(default_factory=dict)  # the node's latest /diagnostics values
     diagnostics_at: float = 0.0  # wall time they arrived
 
@@ -114,11 +117,13 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     ready = threading.Event()
     stop = threading.Event()
 
-    def on_detections(raw: bytes) -> None:
+    def on_detections(raw: bytes, info: dict) -> None:
+        delivered = time.time_ns()
         msg = deserialize_message(raw, Detection3DArray)
         stamp = stamp_ns(msg.header)
         run.outputs[stamp] = detection3d_array_to_poses(msg)
         run.received_at[stamp] = time.monotonic()
+        run.published_ns[stamp], run.delivered_ns[stamp] = info["source_timestamp"], delivered
         if record:
             run.recorded.append((f"/{NODE}/detections", stamp, raw))
 
@@ -164,13 +169,13 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
                 raise BagError(f"pose_node did not start (see {log})")
             time.sleep(0.1)
         player = rclpy.create_node("videopose_live_player", context=context)
-        def on_publish(topic: str, timestamp: int) -> None:
+        def before_publish(topic: str, timestamp: int) -> None:
             if topic == topics.COLOR:
-                run.published_at[timestamp] = time.monotonic()
+                run.played_ns[timestamp] = time.time_ns()
 
         inputs = node_inputs(boxes)
         played_topics = inputs + ([topics.GT_MARKERS] if record else [])  # and what the recording keeps
-        play(bag, player, rate=rate, on_publish=on_publish, wait_for=inputs, topics=played_topics)
+        play(bag, player, rate=rate, before_publish=before_publish, wait_for=inputs, topics=played_topics)
         played = time.monotonic()
         expected = sum(1 for _ in read_frames(bag))
         # the last frames may still be in inference; skipped ones never give an output, so the
@@ -194,14 +199,22 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
 
 
 def latency_summary(run: LiveRun) -> dict[str, float]:
-    """Image publication -> pose reception (ms, median and p95) and the output rate (frames/s)."""
-    stamps = sorted(s for s in run.outputs if s in run.published_at)
+    """Latency from the image's publication (the moment before the player published it, when a
+    camera driver stamps an image) to the node's publication of its poses (the DDS source
+    timestamp of ``~/detections``), median and p95 in ms; the same to the poses' arrival in this
+    process ("delivered", one DDS hop more); and the node's output rate (frames/s)."""
+    stamps = sorted(s for s in run.outputs if s in run.played_ns and s in run.published_ns)
     if not stamps:
         return {"outputs": 0}
-    latency = np.array([run.received_at[s] - run.published_at[s] for s in stamps]) * 1000.0
-    span = run.received_at[stamps[-1]] - run.received_at[stamps[0]]
+    played = np.array([run.played_ns[s] for s in stamps], dtype=np.int64)
+    published = np.array([run.published_ns[s] for s in stamps], dtype=np.int64)
+    delivered = np.array([run.delivered_ns[s] for s in stamps], dtype=np.int64)
+    latency, delivery = (published - played) / 1e6, (delivered - played) / 1e6
+    span = (published[-1] - published[0]) / 1e9
     return {"outputs": len(stamps), "latency_median_ms": float(np.median(latency)),
             "latency_p95_ms": float(np.percentile(latency, 95)),
+            "delivered_latency_median_ms": float(np.median(delivery)),
+            "delivered_latency_p95_ms": float(np.percentile(delivery, 95)),
             "output_frames_per_s": (len(stamps) - 1) / span if span > 0 else 0.0}
 
 

@@ -23,12 +23,13 @@ def _message_class(msgtype: str) -> type:
 
 def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, clock: bool = False,
          topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None,
-         on_publish: Callable[[str, int], None] | None = None, wait_for: Sequence[str] = (),
+         before_publish: Callable[[str, int], None] | None = None, wait_for: Sequence[str] = (),
          wait_timeout_s: float = 20.0) -> int:
     """Publish the bag through ``node`` (an rclpy Node); returns the number of messages sent.
 
-    ``stop`` is an optional ``threading.Event`` that ends playback early; ``on_publish(topic,
-    bag_time_ns)`` is called right after each message goes out (for latency measurements);
+    ``stop`` is an optional ``threading.Event`` that ends playback early; ``before_publish(topic,
+    bag_time_ns)`` is called right before each message goes out, when a camera driver would stamp
+    it (for latency measurements);
     playback starts once each topic of ``wait_for`` has a subscriber (DDS discovery takes a moment,
     and what is published before it completes is lost)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -70,9 +71,9 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                         message = Clock()
                         message.clock.sec, message.clock.nanosec = divmod(timestamp, 1_000_000_000)
                         clock_pub.publish(message)
+                    if before_publish is not None:
+                        before_publish(connection.topic, timestamp)
                     publishers[connection.topic].publish(bytes(raw))
-                    if on_publish is not None:
-                        on_publish(connection.topic, timestamp)
                     sent += 1
                 if not loop:
                     return sent

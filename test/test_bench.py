@@ -72,3 +72,34 @@ def test_backend_specs_are_checked() -> None:
     assert BackendSpec.parse("onnxruntime").precision == "float32"
     with pytest.raises(ValueError, match="precision must be one of"):
         BackendSpec.parse("torch:float16")
+
+
+class _SleepingEngine:
+    """An engine whose every step takes ``step_s``; it records which frames it was given."""
+
+    def __init__(self, step_s: float) -> None:
+        self.step_s, self.frames, self.timings = step_s, [], {"dense": 0.0}
+
+    def reset(self) -> None:
+        self.frames.clear()
+
+    def step(self, frame: int) -> list:
+        self.frames.append(frame)
+        time.sleep(self.step_s)
+        return []
+
+
+def test_the_paced_engine_takes_the_newest_due_frame_as_the_node_does() -> None:
+    from bags.bench import _engine_pass
+
+    engine = _SleepingEngine(0.046)
+    due_s = [0.020 * i for i in range(10)]  # a frame every 20 ms, a step of 46 ms
+    paced = _engine_pass(engine, list(range(10)), due_s)
+    # frame 0 ends at 46 ms, when frame 2 is the newest due; frame 2 ends at 92 (frame 4 due at 80),
+    # frame 4 at 138 (frame 6), frame 6 at 184 (frame 9 due at 180)
+    assert engine.frames == [0, 2, 4, 6, 9] and paced.skipped == 5
+    expected = [46, 92 - 40, 138 - 80, 184 - 120, 230 - 180]  # due time -> poses, waiting included
+    assert paced.latency_ms == pytest.approx(expected, abs=3.0)
+    back_to_back = _engine_pass(engine, list(range(10)), None)
+    assert engine.frames == list(range(10)) and back_to_back.skipped == 0 and not back_to_back.latency_ms
+    assert back_to_back.step_ms == pytest.approx([46.0] * 10, abs=3.0)

@@ -104,6 +104,23 @@ def test_a_live_run_ends_once_the_diagnostics_account_for_every_image() -> None:
     assert not run.accounted_since(9.0)  # a node without diagnostics
 
 
+def test_latency_is_measured_from_image_publication_to_pose_publication_and_to_delivery() -> None:
+    ms = 1_000_000
+    played = {stamp: 10_000 * ms + stamp * 33 * ms for stamp in range(5)}  # 30 Hz
+    run = LiveRun(outputs={s: [] for s in range(5)}, played_ns=played,
+                  published_ns={s: t + (20 + s) * ms for s, t in played.items()},
+                  delivered_ns={s: t + (21 + 2 * s) * ms for s, t in played.items()})
+    del run.outputs[4]  # a skipped frame: no output, no latency
+    summary = latency_summary(run)
+    assert summary["outputs"] == 4
+    assert summary["latency_median_ms"] == pytest.approx(np.median([20, 21, 22, 23]))
+    assert summary["latency_p95_ms"] == pytest.approx(np.percentile([20, 21, 22, 23], 95))
+    assert summary["delivered_latency_median_ms"] == pytest.approx(np.median([21, 23, 25, 27]))
+    published = [played[s] / ms + 20 + s for s in range(4)]
+    assert summary["output_frames_per_s"] == pytest.approx(3 / ((published[-1] - published[0]) / 1000))
+    assert latency_summary(LiveRun()) == {"outputs": 0}
+
+
 @pytest.mark.slow
 def test_bench_node_reports_the_node_its_transport_floor_and_the_engine(bag: Path, synthetic_root: Path,
                                                                         tmp_path: Path, domain: None) -> None:
@@ -116,7 +133,8 @@ def test_bench_node_reports_the_node_its_transport_floor_and_the_engine(bag: Pat
     from videopose_ros.pose_node import NODE_STAGES
 
     assert set(report["node_stages_median_ms"]) == set(NODE_STAGES)
-    latency, paced = report["node"]["latency_median_ms"], report["engine_paced_median_ms"]
+    latency, paced = report["node"]["latency_median_ms"], report["engine_paced_latency_median_ms"]
+    assert paced >= report["engine_paced_median_ms"] * 0.99  # the paced latency holds the step time
     assert report["latency_over_paced_engine"] == pytest.approx(latency / paced - 1.0, abs=2e-3)
     assert report["floor_over_paced_engine"] == pytest.approx(
         report["transport_floor"]["latency_median_ms"] / paced, abs=2e-3)
@@ -134,6 +152,8 @@ def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path,
         assert live["ALL"][column] == pytest.approx(offline["ALL"][column], abs=1e-3), column
     summary = latency_summary(run)
     assert summary["outputs"] == len(list(read_frames(bag))) and summary["latency_median_ms"] > 0
+    # DDS stamps a sample with the system clock when written, so it was published before it arrived
+    assert all(run.played_ns[s] < run.published_ns[s] <= run.delivered_ns[s] for s in run.outputs)
     recording = write_recording(tmp_path / "run.mcap", run)
     with AnyReader([recording], default_typestore=bag_typestore()) as reader:
         recorded = {c.topic for c in reader.connections}

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from collections import defaultdict
@@ -18,6 +16,7 @@ from contextlib import contextmanager
 import torch
 
 from videopose_ros.backends import TorchBackend
+from videopose_ros.machine import machine_info
 from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
 
 CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU}
@@ -126,8 +125,7 @@ def run_bench(args: argparse.Namespace) -> None:
         for objects in args.objects
     ]
     report = {
-        "machine": {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-                    "torch": torch.__version__, "processor": platform.processor() or platform.machine(),
+        "machine": {**machine_info(), "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
                     "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"},
         "results": results,
     }

@@ -10,8 +10,6 @@ measured in the same run.
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import time
 from dataclasses import dataclass
@@ -24,6 +22,7 @@ from videopose_ros.backends import BACKENDS, PRECISIONS, available_cores, check_
 from videopose_ros.backends.onnx_export import cache_root
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
 from videopose_ros.engine import STAGES, EngineFrame, ExternalBox, PoseEstimator
+from videopose_ros.machine import machine_info
 from videopose_ros.model import CPU, PAPER, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 
@@ -128,9 +127,7 @@ def bench_backends(specs: list[BackendSpec], configs: list[str], objects: list[i
         base = reference.get((row["config"], row["objects"]))
         row["ratio_to_torch"] = round(base / row["median_ms"], 3) if base else None
     return {
-        "machine": {"cpu_count": os.cpu_count(), "cores_available": available_cores(),
-                    "threads": threads or available_cores(), "torch": torch.__version__,
-                    "processor": platform.processor() or platform.machine()},
+        "machine": {**machine_info(), "threads": threads or available_cores(), "torch": torch.__version__},
         "input": f"{INPUT_SIZE[0]}x{INPUT_SIZE[1]}",
         "results": rows,
     }
