@@ -114,6 +114,28 @@ def test_a_warmed_up_engine_streams_as_a_fresh_one(synthetic_root: Path, model: 
     assert warmed.stats.frames == len(frames) and sum(warmed.stats.resets.values()) == 0
 
 
+def test_a_dense_stage_run_ahead_gives_the_same_stream(synthetic_root: Path, model: VideoPose) -> None:
+    """The node runs an image's dense stage while its partners are on their way: the rest of the
+    step must then give exactly what one whole step gives, memory and tracks included."""
+    classes = load_classes(synthetic_root)
+    frames = _frames(synthetic_root, classes)
+    whole, ahead = PoseEstimator(model, classes), PoseEstimator(model, classes)
+    for i, frame in enumerate(frames):
+        boxes = _external(frame, classes) if i % 2 else None  # detections and the label head
+        inputs = EngineFrame(frame.rgb, frame.K, i / 30, frame.camera_pose, boxes)
+        expected = whole.step(inputs)
+        got = ahead.step(inputs, ahead.encode(frame.rgb))
+        assert [(p.class_id, p.track_id) for p in got] == [(p.class_id, p.track_id) for p in expected]
+        for a, b in zip(got, expected, strict=True):
+            np.testing.assert_allclose(a.translation, b.translation, atol=1e-6)
+            np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-6)
+            np.testing.assert_allclose(a.box, b.box, atol=1e-9)
+        assert ahead.timings["dense"] > 0 and set(ahead.timings) == set(whole.timings)
+    other = ahead.encode(frames[0].rgb.copy())
+    with pytest.raises(ValueError, match="another frame"):
+        ahead.step(EngineFrame(frames[0].rgb, frames[0].K, 1.0), other)
+
+
 def test_memory_resets_on_backward_stamps_gaps_and_request(synthetic_root: Path, model: VideoPose) -> None:
     classes = load_classes(synthetic_root)
     frame = _frames(synthetic_root, classes)[0]

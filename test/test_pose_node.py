@@ -82,9 +82,21 @@ class Harness:
         return False
 
     def send(self, index: int, stamp_ns: int, encoding: str = "rgb8", info: bool = True, odom_nan: bool = False,
-             info_size: tuple[int, int] | None = None, extra_class: str | None = None, odom: bool = True) -> None:
+             info_size: tuple[int, int] | None = None, extra_class: str | None = None, odom: bool = True,
+             partners_after_s: float | None = None) -> None:
+        """Frame ``index`` at ``stamp_ns``: camera_info, odometry, detections, then the image; or,
+        with ``partners_after_s``, the image first and the rest that long after (a slow detector)."""
+        if partners_after_s is not None:
+            self._send_image(index, stamp_ns, encoding)
+            time.sleep(partners_after_s)
+        self._send_partners(index, stamp_ns, info, odom_nan, info_size, extra_class, odom)
+        if partners_after_s is None:
+            self._send_image(index, stamp_ns, encoding)
+
+    def _send_partners(self, index: int, stamp_ns: int, info: bool, odom_nan: bool,
+                       info_size: tuple[int, int] | None, extra_class: str | None, odom: bool) -> None:
         from msg_adapters.detections import boxes_to_detection2d_array
-        from msg_adapters.sensors import camera_pose_to_odometry, model_to_camera_info, rgb_to_image
+        from msg_adapters.sensors import camera_pose_to_odometry, model_to_camera_info
         from msg_adapters.types import header
 
         frame = self.frames[index]
@@ -106,7 +118,12 @@ class Harness:
                 names.append(extra_class)
                 boxes = np.vstack([boxes, [[5.0, 5.0, 40.0, 40.0]]])
             self.pub_det.publish(boxes_to_detection2d_array(self.types, h, names, boxes))
-        image = rgb_to_image(self.types, frame.rgb, h)
+
+    def _send_image(self, index: int, stamp_ns: int, encoding: str) -> None:
+        from msg_adapters.sensors import rgb_to_image
+        from msg_adapters.types import header
+
+        image = rgb_to_image(self.types, self.frames[index].rgb, header(self.types, stamp_ns, "camera_optical"))
         if encoding != "rgb8":
             image.encoding = encoding
         self.pub_image.publish(image)
@@ -243,20 +260,26 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
 @pytest.mark.slow
 def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, synthetic_root: Path,
                                                              tmp_path: Path) -> None:
-    """The backend parameter: three frames with memory carried, against the engine offline."""
+    """The backend parameter: three frames with memory carried, against the engine offline; each
+    image arrives 0.2 s before its camera_info and detections, as behind a slow detector, so that
+    its dense stage runs before the frame is paired."""
     stamps = [(30 + i) * 1_000_000_000 // 30 for i in range(3)]
     received: dict[int, dict[str, np.ndarray]] = {}
+    early_ms: list[float] = []
 
     def body(h: Harness) -> None:
         h.spin_until(lambda: h.node.count_subscribers(f"{NS}/detections") > 0)
         for i, stamp in enumerate(stamps):
-            h.send(i, stamp)
+            h.send(i, stamp, partners_after_s=0.2)
             assert h.spin_until(lambda s=stamp: bool(h.outputs_at(s)))
             detections = h.outputs_at(stamp)[0].detections
             received[stamp] = {d.results[0].hypothesis.class_id: np.array(
                 [getattr(d.results[0].pose.pose.position, a) for a in "xyz"]) for d in detections}
+        assert h.spin_until(lambda: h.diagnostics().get("processed") == "3", timeout=5)
+        early_ms.append(float(h.diagnostics()["stage_early_ms"]))
 
     _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", "backend:=openvino")
+    assert early_ms[0] > 0.0  # the dense stage ran while the frames waited for their partners
     classes = load_classes(synthetic_root)
     frames = [load_frame(synthetic_root, f, classes) for f in list_frames(synthetic_root, "0000")]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend="torch")

@@ -27,6 +27,7 @@ import torch
 from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
 from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
 from videopose_ros.model import Rois, VideoPose
+from videopose_ros.model.videopose import FrameMaps
 from videopose_ros.proposals import DEFAULT_MIN_AREA, label_map, label_proposals
 from videopose_ros.tracks import TrackMemory
 
@@ -90,6 +91,19 @@ class EngineStats:
 
 #: The engine's stages, as ``PoseEstimator.timings`` names them.
 STAGES = ("prepare", "dense", "proposals", "objects", "outputs")
+
+
+@dataclass(frozen=True)
+class EncodedImage:
+    """The dense stage of one image, run ahead of the rest of its frame (``PoseEstimator.encode``):
+    it needs only the pixels, so a caller may run it while the frame's intrinsics, camera pose and
+    boxes are still on their way. It keeps no memory state."""
+
+    rgb: np.ndarray  # the image it was computed from (``step`` checks that its frame holds the same)
+    maps: FrameMaps
+    sx: float  # model input / image, horizontally and vertically
+    sy: float
+    seconds: dict[str, float]  # its "prepare" and "dense" stage times
 
 
 class PoseEstimator:
@@ -173,8 +187,9 @@ class PoseEstimator:
             self.reset("time gap")
         self._last_stamp = stamp
 
-    def _prepare(self, frame: EngineFrame) -> tuple[torch.Tensor, torch.Tensor, float, float]:
-        rgb = np.asarray(frame.rgb)
+    def _prepare(self, rgb: np.ndarray) -> tuple[torch.Tensor, float, float]:
+        """The image as the model's normalised input tensor, and the scale factors to it."""
+        rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"image must be H x W x 3 uint8 RGB, got {rgb.dtype} {rgb.shape}")
         h, w = rgb.shape[:2]
@@ -185,9 +200,19 @@ class PoseEstimator:
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA if width < w else cv2.INTER_LINEAR)
         elif not rgb.flags.writeable:  # e.g. a view of a message's read-only buffer: torch wants to own it
             rgb = rgb.copy()
-        K = scale_intrinsics(np.asarray(frame.K, dtype=np.float64), sx, sy)
         image = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1)[None].float().div_(255)
-        return image, torch.as_tensor(K, dtype=torch.float32, device=self.device)[None], sx, sy
+        return image, sx, sy
+
+    @torch.inference_mode()
+    def encode(self, rgb: np.ndarray) -> EncodedImage:
+        """The dense stage of ``rgb`` (resize, normalisation, backbone and decoders), for a later
+        ``step(frame, encoded)`` of the frame that holds this image."""
+        clock = _StageClock({})
+        image, sx, sy = self._prepare(rgb)
+        clock.lap("prepare")
+        maps = self.backend.encode(image)
+        clock.lap("dense")
+        return EncodedImage(rgb, maps, sx, sy, {name: clock.into[name] for name in ("prepare", "dense")})
 
     def _rois(self, frame: EngineFrame, label_logits: torch.Tensor, sx: float, sy: float
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -213,10 +238,18 @@ class PoseEstimator:
                 np.array([r[2] for r in rows]))
 
     @torch.inference_mode()
-    def step(self, frame: EngineFrame) -> list[ObjectPose]:
-        """The poses of this frame's objects, best score first."""
+    def step(self, frame: EngineFrame, encoded: EncodedImage | None = None) -> list[ObjectPose]:
+        """The poses of this frame's objects, best score first; ``encoded``: its image's dense
+        stage when already run by ``encode`` (the result is the same)."""
+        if encoded is not None and encoded.rgb is not frame.rgb:
+            raise ValueError("encoded image belongs to another frame")
+        if encoded is None:
+            encoded = self.encode(frame.rgb)
         clock = _StageClock(self.timings)
-        image, K, sx, sy = self._prepare(frame)
+        self.timings.update(encoded.seconds)
+        maps, sx, sy = encoded.maps, encoded.sx, encoded.sy
+        K = torch.as_tensor(scale_intrinsics(np.asarray(frame.K, dtype=np.float64), sx, sy),
+                            dtype=torch.float32, device=self.device)[None]
         self._check_time(float(frame.stamp))
         self.stats.frames += 1
         if frame.camera_pose is None:
@@ -229,8 +262,6 @@ class PoseEstimator:
             camera_pose = torch.as_tensor(np.asarray(frame.camera_pose), dtype=torch.float32,
                                           device=self.device).reshape(1, 4, 4)
         clock.lap("prepare")
-        maps = self.backend.encode(image)
-        clock.lap("dense")
         self._last_logits, self._last_labels = maps.label_logits[0], None
         class_ids, boxes, scores = self._rois(frame, maps.label_logits[0], sx, sy)
         clock.lap("proposals")
@@ -260,7 +291,8 @@ class PoseEstimator:
 
 
 class _StageClock:
-    """Writes the seconds since the previous lap into ``into[name]`` (stages not reached stay 0)."""
+    """Adds the seconds since the previous lap to ``into[name]`` (zeroed first; stages not reached
+    stay 0)."""
 
     def __init__(self, into: dict[str, float]) -> None:
         into.update(dict.fromkeys(STAGES, 0.0))
@@ -269,5 +301,5 @@ class _StageClock:
 
     def lap(self, name: str) -> None:
         now = time.perf_counter()
-        self.into[name] = now - self.last
+        self.into[name] += now - self.last
         self.last = now

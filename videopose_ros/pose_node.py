@@ -7,6 +7,8 @@ node's name (``~/detections``, ``~/poses``, ``~/pose_<class>``, ``~/markers``, `
 ``~/overlay``), ``/tf`` and ``/diagnostics``; ``~/reset`` clears the memory. Inference runs on one
 worker thread with a one-frame slot: the newest frame replaces one still waiting, and the
 replaced one is counted as skipped, so callbacks never block and nothing queues without bound.
+While that thread is idle, an arriving image's dense stage (most of the engine's time) starts at
+once, before its camera_info and detections have come and been paired (``encode_early``).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from msg_adapters.sensors import (
 from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.base import BACKENDS, PRECISIONS, check_choice
 from videopose_ros.data.shapes import class_extents
-from videopose_ros.engine import EngineConfig, EngineFrame, ObjectPose, PoseEstimator
+from videopose_ros.engine import EncodedImage, EngineConfig, EngineFrame, ObjectPose, PoseEstimator
 from videopose_ros.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 
@@ -74,10 +76,23 @@ class PendingFrame:
     submitted: float  # time.monotonic() when it was converted and put in the slot
 
 
+@dataclass
+class EarlyEncoding:
+    """An image's dense stage, run while the image waited for its partners."""
+
+    stamp: int
+    encoded: EncodedImage
+    started: float  # time.monotonic()
+    ended: float
+
+
 #: The node's stages, timed per frame and reported as medians on /diagnostics (``stage_<name>_ms``):
-#: image arrival to its camera_info (and detections) paired and the image converted, wait in the
-#: slot, odometry lookup, engine, publishing.
-NODE_STAGES = ("pairing", "queued", "odometry", "engine", "publish")
+#: image arrival to its camera_info (and detections) paired; wait in the slot for the inference
+#: thread (not counting the rest of this frame's own early dense stage); odometry lookup; engine
+#: (its dense stage included, wherever it ran); the part of the engine that ran early, before the
+#: frame was paired (so latency = hop + pairing + queued + odometry + engine - early + publishing);
+#: publishing.
+NODE_STAGES = ("pairing", "queued", "odometry", "engine", "early", "publish")
 
 
 def _extrinsic(values: list[float]) -> np.ndarray:
@@ -116,6 +131,7 @@ class PoseNode(Node):
         self.sync_tolerance_ns = int(p["sync_tolerance_s"] * 1e9)
         self.use_detections = p["use_detections"]
         self.rectified = p["rectified"]
+        self.encode_early = p["encode_early"]
 
         qos = qos_profile_sensor_data if p["input_qos"] == "sensor_data" else QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -145,9 +161,12 @@ class PoseNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self._slot: PendingFrame | None = None
+        self._early: tuple[int, np.ndarray] | None = None  # an image offered to the idle thread
+        self._encoding: EarlyEncoding | None = None  # its dense stage, for when it is paired
+        self._busy = False  # the inference thread is at work
         self._last_warned: dict[str, float] = {}
-        # stamp -> (image as rosbags reads it, arrival time) waiting for its partners
-        self._unpaired: OrderedDict[int, tuple[object, float]] = OrderedDict()
+        # stamp -> (image as rosbags reads it, its pixels, arrival time) waiting for its partners
+        self._unpaired: OrderedDict[int, tuple[object, np.ndarray, float]] = OrderedDict()
         self._slot_lock = threading.Condition()
         self._stop = False
         self._published_tracks: set[int] = set()
@@ -202,6 +221,9 @@ class PoseNode(Node):
             description="images are rectified: take the intrinsics from camera_info P instead of K", read_only=True))
         self.declare_parameter("use_detections", False, ParameterDescriptor(
             description="take ROIs from the detections topic instead of the label head", read_only=True))
+        self.declare_parameter("encode_early", True, ParameterDescriptor(
+            description="while inference is idle, start an image's dense stage as soon as it arrives, before "
+            "its camera_info and detections are paired with it", read_only=True))
         self.declare_parameter("per_class_topics", True, ParameterDescriptor(
             description="publish ~/pose_<class> for each class", read_only=True))
         self.declare_parameter("publish_tf", True, ParameterDescriptor(description="publish /tf", read_only=True))
@@ -212,7 +234,7 @@ class PoseNode(Node):
         p = {name: self.get_parameter(name).value for name in (
             "checkpoint", "device", "backend", "precision", "threads", "warm_up_objects", "classes", "min_score",
             "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
-            "per_class_topics", "publish_tf", "publish_overlay")}
+            "encode_early", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         check_choice("parameter backend", p["backend"], BACKENDS)
         check_choice("parameter precision", p["precision"], PRECISIONS)
@@ -272,8 +294,20 @@ class PoseNode(Node):
             self.stats["rejected"] += 1
             self._warn("image bytes", f"image rejected: {exc}")
             return
+        received = time.monotonic()
         newest = stamp_ns(msg.header)
-        self._unpaired[newest] = (msg, time.monotonic())
+        try:
+            rgb = image_to_rgb(msg)
+        except MessageError as exc:
+            self.stats["rejected"] += 1
+            self._warn(f"image: {str(exc)[:40]}", f"image at {newest / 1e9:.3f} s skipped: {exc}")
+            return
+        self._unpaired[newest] = (msg, rgb, received)
+        if self.encode_early:
+            with self._slot_lock:
+                if not self._busy and self._slot is None:
+                    self._early = (newest, rgb)
+                    self._slot_lock.notify()
         stale = [s for s in self._unpaired if abs(newest - s) > UNPAIRED_WINDOW_NS]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
             stale.append(next(s for s in self._unpaired if s not in stale))
@@ -291,10 +325,9 @@ class PoseNode(Node):
             if camera is not None and (boxes is not None or not self.use_detections):
                 self._submit(*self._unpaired.pop(stamp), camera, boxes)
 
-    def _submit(self, msg: object, received: float, camera: object, boxes: list | None) -> None:
+    def _submit(self, msg: object, rgb: np.ndarray, received: float, camera: object, boxes: list | None) -> None:
         stamp = stamp_ns(msg.header)
         try:
-            rgb = image_to_rgb(msg)
             check_image_matches(rgb.shape[1], rgb.shape[0], camera)
         except MessageError as exc:
             self.stats["rejected"] += 1
@@ -313,34 +346,63 @@ class PoseNode(Node):
     def _work(self) -> None:
         while True:
             with self._slot_lock:
-                while self._slot is None and not self._stop:
+                while self._slot is None and self._early is None and not self._stop:
                     self._slot_lock.wait(timeout=0.5)
                 if self._stop:
                     return
                 pending, self._slot = self._slot, None
+                early, self._early = self._early, None  # a paired frame goes first; the offer lapses
+                self._busy = True
             try:
-                start = time.monotonic()
-                pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
-                looked_up = time.monotonic()
-                poses = self.engine.step(pending.frame)
-                inferred = time.monotonic()
-                self._publish(pending, [p for p in poses if p.class_name in self.report])
-                done = time.monotonic()
-                for name, seconds in zip(NODE_STAGES, (pending.submitted - pending.received, start - pending.submitted,
-                                                       looked_up - start, inferred - looked_up, done - inferred),
-                                         strict=True):
-                    self.stage_times[name].append(seconds)
-                self.process_times.append(done - start)
-                self.latencies.append(done - pending.received)
-                self.stats["processed"] += 1
-                if pending.frame.camera_pose is None:
-                    self.stats["without_odometry"] += 1
-                    self._warn("no odometry", "no odometry at the image stamp: the memory moves with identity motion")
-                for name, count in self.engine.stats.unknown_classes.items():
-                    self._warn(f"unknown {name}", f"detections name an unknown class {name!r} ({count} so far)")
-            except Exception as exc:
-                self.stats["rejected"] += 1
-                self._warn("failed", f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
+                if pending is not None:
+                    self._process(pending)
+                else:
+                    self._encode_early(*early)
+            finally:
+                with self._slot_lock:
+                    self._busy = False
+
+    def _encode_early(self, stamp: int, rgb: np.ndarray) -> None:
+        """The dense stage of an image still waiting for its partners (a failure here is left to
+        the frame's own step, which reports it)."""
+        started = time.monotonic()
+        try:
+            encoded = self.engine.encode(rgb)
+        except Exception:
+            self._encoding = None
+            return
+        self._encoding = EarlyEncoding(stamp, encoded, started, time.monotonic())
+
+    def _process(self, pending: PendingFrame) -> None:
+        early, self._encoding = self._encoding, None
+        if early is not None and early.encoded.rgb is not pending.frame.rgb:
+            early = None  # the dense stage of another image
+        try:
+            start = time.monotonic()
+            pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
+            looked_up = time.monotonic()
+            poses = self.engine.step(pending.frame, early.encoded if early else None)
+            inferred = time.monotonic()
+            self._publish(pending, [p for p in poses if p.class_name in self.report])
+            done = time.monotonic()
+            waited_from = max(pending.submitted, early.ended) if early else pending.submitted
+            ran_early = max(0.0, min(early.ended, pending.submitted) - early.started) if early else 0.0
+            engine = inferred - looked_up + (early.ended - early.started if early else 0.0)
+            for name, seconds in zip(NODE_STAGES, (pending.submitted - pending.received, max(0.0, start - waited_from),
+                                                   looked_up - start, engine, ran_early, done - inferred),
+                                     strict=True):
+                self.stage_times[name].append(seconds)
+            self.process_times.append(done - start)
+            self.latencies.append(done - pending.received)
+            self.stats["processed"] += 1
+            if pending.frame.camera_pose is None:
+                self.stats["without_odometry"] += 1
+                self._warn("no odometry", "no odometry at the image stamp: the memory moves with identity motion")
+            for name, count in self.engine.stats.unknown_classes.items():
+                self._warn(f"unknown {name}", f"detections name an unknown class {name!r} ({count} so far)")
+        except Exception as exc:
+            self.stats["rejected"] += 1
+            self._warn("failed", f"frame at {pending.frame.stamp:.3f} s failed: {exc.__class__.__name__}: {exc}")
 
     def _camera_pose(self, stamp: float) -> np.ndarray | None:
         """The camera pose at ``stamp``; odometry a little behind the image is waited for briefly."""
