@@ -26,6 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -80,7 +81,6 @@ class PendingFrame:
 class EarlyEncoding:
     """An image's dense stage, run while the image waited for its partners."""
 
-    stamp: int
     encoded: EncodedImage
     started: float  # time.monotonic()
     ended: float
@@ -155,13 +155,16 @@ class PoseNode(Node):
                                                p["min_score"]))
         self.pub_per_class = {}
         if p["per_class_topics"]:
-            self.pub_per_class = {name: self.create_publisher(PoseStamped, f"~/pose_{name}", 10)
+            # without rclpy's default QoS-event handlers (two per publisher, which the executor walks
+            # each time it waits): with 21 classes, 9.3 instead of 12.9 ms of executor time per frame
+            quiet = PublisherEventCallbacks(use_default_callbacks=False)
+            self.pub_per_class = {name: self.create_publisher(PoseStamped, f"~/pose_{name}", 10, event_callbacks=quiet)
                                   for name in self.classes if name in self.report}
         self.publish_overlay = p["publish_overlay"]
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self._slot: PendingFrame | None = None
-        self._early: tuple[int, np.ndarray] | None = None  # an image offered to the idle thread
+        self._early: np.ndarray | None = None  # an image's pixels offered to the idle thread
         self._encoding: EarlyEncoding | None = None  # its dense stage, for when it is paired
         self._busy = False  # the inference thread is at work
         self._last_warned: dict[str, float] = {}
@@ -306,7 +309,7 @@ class PoseNode(Node):
         if self.encode_early:
             with self._slot_lock:
                 if not self._busy and self._slot is None:
-                    self._early = (newest, rgb)
+                    self._early = rgb
                     self._slot_lock.notify()
         stale = [s for s in self._unpaired if abs(newest - s) > UNPAIRED_WINDOW_NS]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
@@ -357,12 +360,12 @@ class PoseNode(Node):
                 if pending is not None:
                     self._process(pending)
                 else:
-                    self._encode_early(*early)
+                    self._encode_early(early)
             finally:
                 with self._slot_lock:
                     self._busy = False
 
-    def _encode_early(self, stamp: int, rgb: np.ndarray) -> None:
+    def _encode_early(self, rgb: np.ndarray) -> None:
         """The dense stage of an image still waiting for its partners (a failure here is left to
         the frame's own step, which reports it)."""
         started = time.monotonic()
@@ -371,7 +374,7 @@ class PoseNode(Node):
         except Exception:
             self._encoding = None
             return
-        self._encoding = EarlyEncoding(stamp, encoded, started, time.monotonic())
+        self._encoding = EarlyEncoding(encoded, started, time.monotonic())
 
     def _process(self, pending: PendingFrame) -> None:
         early, self._encoding = self._encoding, None
