@@ -31,6 +31,17 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+FINAL_WAIT_S = 15.0  # after playback, the longest wait for diagnostics that cover the last output
+
+
+def accounted(diagnostics: dict[str, str], outputs: int) -> bool:
+    """Whether these diagnostics account for every image the node received, with every processed
+    frame's output arrived."""
+    counts = {k: int(diagnostics.get(k, -1)) for k in ("received", "processed", "skipped", "rejected")}
+    return (counts["received"] == counts["processed"] + counts["skipped"] + counts["rejected"]
+            and outputs >= counts["processed"] >= 0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bag")
@@ -52,16 +63,25 @@ def main() -> None:
     use_large_image_transport()  # start_node gives the node the large-image DDS profile; this process plays
     rclpy.init()
     node = rclpy.create_node("videopose_soak")
-    outputs = {"count": 0}
+    outputs = {"count": 0, "at": 0.0, "diagnostics_at": 0.0}  # outputs so far; when the last one and diagnostics came
     diagnostics: dict[str, str] = {}
-    node.create_subscription(Detection3DArray, "/pose_node/detections",
-                             lambda _: outputs.__setitem__("count", outputs["count"] + 1),
+
+    def on_output(_msg: Detection3DArray) -> None:
+        outputs["count"] += 1
+        outputs["at"] = time.monotonic()
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        values = {kv.key: kv.value for s in msg.status if "pose_node" in s.name for kv in s.values}
+        if values:
+            diagnostics.update(values)
+            outputs["diagnostics_at"] = time.monotonic()
+
+    node.create_subscription(Detection3DArray, "/pose_node/detections", on_output,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.update(
-        {kv.key: kv.value for s in m.status if "pose_node" in s.name for kv in s.values}), 10)
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    stop = threading.Event()
+    stop, stop_playing = threading.Event(), threading.Event()  # spinning goes on after playback, for the last outputs
 
     def spin() -> None:
         while not stop.is_set():
@@ -70,7 +90,8 @@ def main() -> None:
     threading.Thread(target=spin, daemon=True).start()
     time.sleep(8.0)  # the node loads its model
     player = rclpy.create_node("videopose_soak_player")
-    playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop, topics=node_inputs("gt")),
+    playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop_playing,
+                                                     topics=node_inputs("gt")),
                                daemon=True)
     start = time.monotonic()
     playing.start()
@@ -78,14 +99,20 @@ def main() -> None:
     while time.monotonic() - start < args.minutes * 60:
         if node_proc.poll() is not None:  # a soak is for finding exactly this
             stop.set()
+            stop_playing.set()
             sys.exit(f"soak: pose_node exited with code {node_proc.returncode} after "
                      f"{time.monotonic() - start:.0f} s; its log: {log}")
         samples.append((time.monotonic() - start, rss_mb(node_proc.pid)))
         time.sleep(10.0)
-    time.sleep(3.0)
-    stop.set()
-    time.sleep(2.0)  # the last outputs and diagnostics arrive
+    stop_playing.set()
+    # the last frames finish; then diagnostics sent after the last output must account for every
+    # image (published, skipped or rejected), or the soak reports what they left unaccounted
+    deadline = time.monotonic() + FINAL_WAIT_S
+    while time.monotonic() < deadline and not (outputs["diagnostics_at"] > outputs["at"] + 0.1
+                                               and accounted(diagnostics, outputs["count"])):
+        time.sleep(0.1)
     final = dict(diagnostics)
+    stop.set()
     node_proc.terminate()
     node_proc.wait(timeout=30)
     warm = [mb for t, mb in samples if t >= 60.0] or [mb for _, mb in samples]
