@@ -58,16 +58,19 @@ class LiveRun:
 
     def accounted_since(self, since: float) -> bool:
         """Whether diagnostics that arrived after ``since`` account for every image the node
-        received (processed, skipped or rejected, none in flight) and every processed frame's
-        output has arrived here."""
-        if self.diagnostics_at <= since:
-            return False
-        try:
-            counts = {k: int(self.diagnostics[k]) for k in ("received", "processed", "skipped", "rejected")}
-        except (KeyError, ValueError):
-            return False
-        return (counts["received"] == counts["processed"] + counts["skipped"] + counts["rejected"]
-                and len(self.outputs) >= counts["processed"])
+        received and every processed frame's output has arrived here."""
+        return self.diagnostics_at > since and diagnostics_account_for(self.diagnostics, len(self.outputs))
+
+
+def diagnostics_account_for(diagnostics: Mapping[str, str], outputs: int) -> bool:
+    """Whether pose_node's /diagnostics values account for every image it received (processed,
+    skipped or rejected, none in flight) with ``outputs`` (outputs arrived) covering the processed."""
+    try:
+        counts = {k: int(diagnostics[k]) for k in ("received", "processed", "skipped", "rejected")}
+    except (KeyError, ValueError):
+        return False
+    return (counts["received"] == counts["processed"] + counts["skipped"] + counts["rejected"]
+            and outputs >= counts["processed"])
 
 
 def node_inputs(boxes: str) -> list[str]:

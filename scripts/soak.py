@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bags.live import node_inputs, start_node
+from bags.live import diagnostics_account_for, node_inputs, start_node
 from bags.player import play
 from videopose_ros.dds import use_large_image_transport
 
@@ -32,14 +32,6 @@ def rss_mb(pid: int) -> float:
 
 
 FINAL_WAIT_S = 15.0  # after playback, the longest wait for diagnostics that cover the last output
-
-
-def accounted(diagnostics: dict[str, str], outputs: int) -> bool:
-    """Whether these diagnostics account for every image the node received, with every processed
-    frame's output arrived."""
-    counts = {k: int(diagnostics.get(k, -1)) for k in ("received", "processed", "skipped", "rejected")}
-    return (counts["received"] == counts["processed"] + counts["skipped"] + counts["rejected"]
-            and outputs >= counts["processed"] >= 0)
 
 
 def main() -> None:
@@ -109,7 +101,7 @@ def main() -> None:
     # image (published, skipped or rejected), or the soak reports what they left unaccounted
     deadline = time.monotonic() + FINAL_WAIT_S
     while time.monotonic() < deadline and not (outputs["diagnostics_at"] > outputs["at"] + 0.1
-                                               and accounted(diagnostics, outputs["count"])):
+                                               and diagnostics_account_for(diagnostics, outputs["count"])):
         time.sleep(0.1)
     final = dict(diagnostics)
     stop.set()
