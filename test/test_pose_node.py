@@ -23,6 +23,7 @@ DOMAIN = 73
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
                    memory_channels=8, fused_channels=16, head_width=32)
 NS = "/cam1"
+STARTUP_S = 180.0  # the longest wait for the node to announce itself
 
 
 class Harness:
@@ -168,7 +169,9 @@ def _run(checkpoint: Path, root: Path, tmp_path: Path, use_detections: bool, bod
     proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}", *params)
     harness = Harness(root, use_detections)
     try:
-        assert harness.spin_until(lambda: bool(harness.got["label_info"]), timeout=40), log.read_text()
+        # the node announces itself once loaded and warmed up; an ONNX backend's first use exports the
+        # checkpoint first (39 s with an empty cache on a 2-core AVX-512 machine)
+        assert harness.spin_until(lambda: bool(harness.got["label_info"]), timeout=STARTUP_S), log.read_text()
         body(harness)
         assert proc.poll() is None, log.read_text()  # still up after everything
     finally:
