@@ -52,6 +52,12 @@ class EnginePass:
     latency_ms: list[float] = field(default_factory=list)  # paced: from the frame's due time to its poses
     skipped: int = 0  # paced: frames passed over because a newer one was due when a step ended
 
+    def add(self, other: EnginePass) -> None:
+        """Another pass's frames counted into this one."""
+        self.step_ms += other.step_ms
+        self.latency_ms += other.latency_ms
+        self.skipped += other.skipped
+
 
 def _engine_pass(engine: object, inputs: list, due_s: list[float] | None,
                  stages: dict[str, list[float]] | None = None) -> EnginePass:
@@ -96,7 +102,8 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     ``echo_node``, which answers each image at once) and the bare engine on the same frames and
     backend, timed back to back and fed at the bag's rate with the node's newest-frame-wins policy
     (an engine that waits between frames runs slower on this machine, and at a high rate a frame
-    waits for the previous one, so the paced latency is the like-for-like one)."""
+    waits for the previous one, so the paced latency is the like-for-like one). The player reads
+    the bag before playback, so that decompressing it takes no CPU from the node while it runs."""
     import torch
 
     from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
@@ -112,16 +119,14 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
     _engine_pass(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
     engine.backend.wait_until_compiled()
-    floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE))
-    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision})
+    floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE, preload=True))
+    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision},
+                   preload=True)
     node = latency_summary(run)
     back_to_back, paced, stages = EnginePass(), EnginePass(), {}
     for _ in range(2):  # alternated, so that a slow spell of the machine touches both alike
-        back_to_back.step_ms += _engine_pass(engine, inputs, None).step_ms
-        one = _engine_pass(engine, inputs, due_s, stages)
-        paced.step_ms += one.step_ms
-        paced.latency_ms += one.latency_ms
-        paced.skipped += one.skipped
+        back_to_back.add(_engine_pass(engine, inputs, None))
+        paced.add(_engine_pass(engine, inputs, due_s, stages))
     engine_ms, paced_ms, paced_latency = (_median(back_to_back.step_ms), _median(paced.step_ms),
                                           _median(paced.latency_ms))
     size = f"{frames[0].frame.rgb.shape[1]}x{frames[0].frame.rgb.shape[0]}"
@@ -129,7 +134,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     return {
         "machine": machine_info(),
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "boxes": boxes,
-        "frames": len(frames),
+        "frames": len(frames), "player": "preloaded",
         "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},
         "node_skipped": run.diagnostics.get("skipped"),

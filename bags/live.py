@@ -98,9 +98,10 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
 
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
              record: bool = False, log: Path | None = None, startup_s: float = 60.0,
-             parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE) -> LiveRun:
+             parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE,
+             preload: bool = False) -> LiveRun:
     """Play ``bag`` into a fresh node (``module``, with these extra node ``parameters``) and collect
-    what it publishes."""
+    what it publishes; ``preload``: the player reads the bag before playback (``bags.player.play``)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -178,7 +179,8 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
 
         inputs = node_inputs(boxes)
         played_topics = inputs + ([topics.GT_MARKERS] if record else [])  # and what the recording keeps
-        play(bag, player, rate=rate, before_publish=before_publish, wait_for=inputs, topics=played_topics)
+        play(bag, player, rate=rate, before_publish=before_publish, wait_for=inputs, topics=played_topics,
+             preload=preload)
         played = time.monotonic()
         expected = sum(1 for _ in read_frames(bag))
         # the last frames may still be in inference; skipped ones never give an output, so the

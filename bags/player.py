@@ -1,6 +1,9 @@
 """``videopose play``: publish a bag's topics over DDS with their recorded timing and types (a
 small stand-in for ``ros2 bag play``, which does not install from pip). Messages go out as the
-bag's serialized bytes, so nothing is re-encoded; ``/clock`` follows the bag time on request."""
+bag's serialized bytes, so nothing is re-encoded; ``/clock`` follows the bag time on request.
+With ``preload`` the chosen topics are read and decompressed before playback starts: reading a
+zstd bag costs about 7 ms of CPU per 640x480 frame, which a camera driver does not spend and
+which would otherwise share the cores with the node under test."""
 
 from __future__ import annotations
 
@@ -24,14 +27,15 @@ def _message_class(msgtype: str) -> type:
 def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, clock: bool = False,
          topics: Sequence[str] | None = None, qos_depth: int = 10, stop: object = None,
          before_publish: Callable[[str, int], None] | None = None, wait_for: Sequence[str] = (),
-         wait_timeout_s: float = 20.0) -> int:
+         wait_timeout_s: float = 20.0, preload: bool = False) -> int:
     """Publish the bag through ``node`` (an rclpy Node); returns the number of messages sent.
 
     ``stop`` is an optional ``threading.Event`` that ends playback early; ``before_publish(topic,
     bag_time_ns)`` is called right before each message goes out, when a camera driver would stamp
     it (for latency measurements);
     playback starts once each topic of ``wait_for`` has a subscriber (DDS discovery takes a moment,
-    and what is published before it completes is lost)."""
+    and what is published before it completes is lost); ``preload`` holds the played messages in
+    memory from the start (they are read once, also when looping)."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
@@ -50,6 +54,8 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                     raise BagError(f"{path}: no topics {sorted(missing)} (it has {sorted(reader.topics)})")
             publishers = {c.topic: node.create_publisher(_message_class(c.msgtype), c.topic, qos) for c in connections}
             clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+            loaded = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages(connections=connections)] if preload \
+                else None
             deadline = time.monotonic() + wait_timeout_s
             while any(publishers[t].get_subscription_count() == 0 for t in wait_for if t in publishers):
                 if time.monotonic() > deadline:
@@ -59,7 +65,9 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
             time.sleep(0.5)  # let subscribers discover the publishers
             while True:
                 start_wall, start_bag = time.monotonic(), None
-                for connection, timestamp, raw in reader.messages(connections=connections):
+                messages = loaded if loaded is not None else (
+                    (c.topic, t, bytes(raw)) for c, t, raw in reader.messages(connections=connections))
+                for topic, timestamp, raw in messages:
                     if stop is not None and stop.is_set():
                         return sent
                     start_bag = timestamp if start_bag is None else start_bag
@@ -72,8 +80,8 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                         message.clock.sec, message.clock.nanosec = divmod(timestamp, 1_000_000_000)
                         clock_pub.publish(message)
                     if before_publish is not None:
-                        before_publish(connection.topic, timestamp)
-                    publishers[connection.topic].publish(bytes(raw))
+                        before_publish(topic, timestamp)
+                    publishers[topic].publish(raw)
                     sent += 1
                 if not loop:
                     return sent

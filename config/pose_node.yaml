@@ -4,10 +4,11 @@
   ros__parameters:
     checkpoint: ""             # empty: the shipped temporal model (videopose_ros/weights)
     device: cpu                # cpu or cuda
-    backend: torch             # torch, onnxruntime or openvino (the ONNX ones export on first use into the cache);
-                               # openvino + bfloat16 is the fastest on CPUs with AMX / AVX-512 BF16, onnxruntime +
-                               # float32 on CPUs without them (README)
-    precision: float32         # float32, bfloat16 (torch autocast, OpenVINO's bf16 hint) or int8 (ONNX backends)
+    backend: auto              # auto, torch, onnxruntime or openvino. auto: openvino where the CPU has AMX or AVX-512
+                               # BF16, else onnxruntime (the fastest measured on each, README); torch on a GPU. The ONNX
+                               # ones export the checkpoint on first use into the cache (tens of seconds, once)
+    precision: auto            # auto, float32, bfloat16 (torch autocast, OpenVINO's bf16 hint) or int8 (ONNX backends);
+                               # auto: bfloat16 on openvino with bf16 hardware, else float32
     threads: 0                 # inference threads; 0: the cores this process may use
     warm_up_objects: 5         # at start, one run per object count up to this on a blank frame (OpenVINO: 45 MB each); 0: none
     classes: [""]              # class names to report; [""] = all

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import threading
 import time
@@ -21,7 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bags.live import diagnostics_account_for, node_inputs, start_node
 from bags.player import play
+from videopose_ros.backends.choice import choose_backend
 from videopose_ros.dds import use_large_image_transport
+from videopose_ros.machine import machine_info
 
 
 def rss_mb(pid: int) -> float:
@@ -31,6 +32,7 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+STARTUP_S = 300.0  # the longest wait for the node to subscribe (an ONNX backend's first use exports the model)
 FINAL_WAIT_S = 15.0  # after playback, the longest wait for diagnostics that cover the last output
 
 
@@ -39,8 +41,8 @@ def main() -> None:
     parser.add_argument("bag")
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--checkpoint", default=None)
-    parser.add_argument("--backend", default="torch", help="the node's backend (torch, onnxruntime, openvino)")
-    parser.add_argument("--precision", default="float32", help="the node's precision (float32, bfloat16, int8)")
+    parser.add_argument("--backend", default="auto", help="the node's backend (auto, torch, onnxruntime, openvino)")
+    parser.add_argument("--precision", default="auto", help="the node's precision (auto, float32, bfloat16, int8)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
 
@@ -51,6 +53,8 @@ def main() -> None:
     from vision_msgs.msg import Detection3DArray
 
     log = Path(args.out or "soak").with_suffix(".node.log")
+    choice = choose_backend(args.backend, args.precision)  # what the node will pick, for the report
+    args.backend, args.precision = choice.backend, choice.precision
     node_proc = start_node(args.checkpoint, "gt", log, {"backend": args.backend, "precision": args.precision})
     use_large_image_transport()  # start_node gives the node the large-image DDS profile; this process plays
     rclpy.init()
@@ -80,13 +84,19 @@ def main() -> None:
             executor.spin_once(timeout_sec=0.05)
 
     threading.Thread(target=spin, daemon=True).start()
-    time.sleep(8.0)  # the node loads its model
     player = rclpy.create_node("videopose_soak_player")
+    started = threading.Event()  # set at the first message played: the soak's minutes count from there
     playing = threading.Thread(target=lambda: play(args.bag, player, loop=True, stop=stop_playing,
-                                                     topics=node_inputs("gt")),
+                                                     topics=node_inputs("gt"), preload=True,
+                                                     wait_for=node_inputs("gt"), wait_timeout_s=STARTUP_S,
+                                                     before_publish=lambda *_: started.set()),
                                daemon=True)
-    start = time.monotonic()
     playing.start()
+    while not started.wait(timeout=1.0):  # the node loads (and may first export) its model
+        if node_proc.poll() is not None or not playing.is_alive():
+            stop.set()
+            sys.exit(f"soak: pose_node did not start; its log: {log}")
+    start = time.monotonic()
     samples = []
     while time.monotonic() - start < args.minutes * 60:
         if node_proc.poll() is not None:  # a soak is for finding exactly this
@@ -111,7 +121,7 @@ def main() -> None:
     received, processed = int(final.get("received", 0)), int(final.get("processed", 0))
     skipped, rejected = int(final.get("skipped", 0)), int(final.get("rejected", 0))
     report = {
-        "bag": args.bag, "minutes": args.minutes, "cpu_count": os.cpu_count(), "backend": args.backend,
+        "machine": machine_info(), "bag": args.bag, "minutes": args.minutes, "backend": args.backend,
         "precision": args.precision,
         "rss_mb_after_warmup": round(warm[0], 1), "rss_mb_end": round(warm[-1], 1),
         "rss_growth_mb": round(warm[-1] - warm[0], 1), "rss_max_mb": round(max(mb for _, mb in samples), 1),

@@ -41,7 +41,8 @@ def bag(synthetic_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return convert_sequence(synthetic_root, "0001", tmp_path_factory.mktemp("livebags"))
 
 
-def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain: None) -> None:
+@pytest.mark.parametrize("preload", [False, True])
+def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain: None, preload: bool) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
@@ -53,8 +54,9 @@ def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain:
         listener = rclpy.create_node("player_listener", context=context)
         arrivals: list[tuple[float, int]] = []
         clocks: list[int] = []
-        listener.create_subscription(Image, topics.COLOR, lambda m: arrivals.append(
-            (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 50)
+        pixels: list[bytes] = []
+        listener.create_subscription(Image, topics.COLOR, lambda m: (arrivals.append(
+            (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), pixels.append(bytes(m.data))), 50)
         listener.create_subscription(Clock, "/clock",
                                      lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 500)
         executor = SingleThreadedExecutor(context=context)
@@ -68,7 +70,7 @@ def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain:
         spinner = threading.Thread(target=spin)
         spinner.start()
         player = rclpy.create_node("player", context=context)
-        sent = play(bag, player, rate=0.5, clock=True)
+        sent = play(bag, player, rate=0.5, clock=True, preload=preload)
         time.sleep(0.5)
         stop.set()
         spinner.join()
@@ -77,6 +79,7 @@ def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain:
     frames = list(read_frames(bag))
     assert sent == len(frames) * len(topics.TYPES)
     assert [s for _, s in arrivals] == [f.stamp_ns for f in frames]
+    assert pixels == [f.frame.rgb.tobytes() for f in frames]  # the bag's images, byte for byte
     gaps = np.diff([t for t, _ in arrivals])
     np.testing.assert_allclose(gaps, (1 / 30) / 0.5, atol=0.03)  # recorded 30 Hz, played at half speed
     assert set(clocks) == {f.stamp_ns for f in frames}

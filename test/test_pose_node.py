@@ -146,7 +146,11 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def _start_node(checkpoint: Path, log: Path, *params: str) -> subprocess.Popen:
+def _start_node(checkpoint: Path, log: Path, *params: str, default_backend: bool = False) -> subprocess.Popen:
+    """The node in its own process; on torch (the reference the tests compare with) unless
+    ``params`` name a backend or ``default_backend`` leaves the node's own default."""
+    if not default_backend and not any(p.startswith("backend:=") for p in params):
+        params = (*params, "-p", "backend:=torch")
     env = {**large_image_environment(), "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "VIDEOPOSE_CACHE": str(checkpoint.parent / "cache"),
            "PYTHONUNBUFFERED": "1"}
@@ -164,9 +168,10 @@ def checkpoint(synthetic_root: Path, tmp_path_factory: pytest.TempPathFactory) -
 
 
 def _run(checkpoint: Path, root: Path, tmp_path: Path, use_detections: bool, body: Callable[[Harness], None],
-         *params: str) -> str:
+         *params: str, default_backend: bool = False) -> str:
     log = tmp_path / "node.log"
-    proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}", *params)
+    proc = _start_node(checkpoint, log, "-p", f"use_detections:={str(use_detections).lower()}", *params,
+                       default_backend=default_backend)
     harness = Harness(root, use_detections)
     try:
         # the node announces itself once loaded and warmed up; an ONNX backend's first use exports the
@@ -297,6 +302,38 @@ def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, s
             np.testing.assert_allclose(received[stamp][name], translation, atol=1e-4)
 
 
+@pytest.mark.slow
+def test_by_default_the_node_runs_the_backend_measured_fastest_on_this_cpu(checkpoint: Path, synthetic_root: Path,
+                                                                          tmp_path: Path) -> None:
+    """No backend parameter: OpenVINO bf16 on a CPU with bf16 hardware, onnxruntime float32 on one
+    without (read here from /proc/cpuinfo), said in the log, with the poses of eager torch."""
+    flags = set(Path("/proc/cpuinfo").read_text().split())
+    bf16 = bool(flags & {"amx_bf16", "avx512_bf16"})
+    stamp = 2 * 1_000_000_000
+    received: dict[int, np.ndarray] = {}
+
+    def body(h: Harness) -> None:
+        h.spin_until(lambda: h.node.count_subscribers(f"{NS}/detections") > 0)
+        h.send(0, stamp)
+        assert h.spin_until(lambda: bool(h.outputs_at(stamp)))
+        received.update({d.results[0].hypothesis.class_id: np.array(
+            [getattr(d.results[0].pose.pose.position, a) for a in "xyz"]) for d in h.outputs_at(stamp)[0].detections})
+
+    log = _run(checkpoint, synthetic_root, tmp_path, True, body, default_backend=True)
+    assert ("with openvino in bfloat16 (the CPU has bf16 hardware" if bf16 else
+            "with onnxruntime in float32 (the CPU has no bf16 hardware") in log
+    classes = load_classes(synthetic_root)
+    frame = load_frame(synthetic_root, list_frames(synthetic_root, "0000")[0], classes)
+    boxes = [ExternalBox(classes[c - 1], b + np.array([-0.5, -0.5, 0.5, 0.5]))
+             for c, b in zip(frame.class_ids, frame.boxes, strict=True)]
+    engine = PoseEstimator.from_checkpoint(checkpoint, backend="torch")
+    expected = {p.class_name: p.translation for p in engine.step(EngineFrame(frame.rgb, frame.K, stamp / 1e9,
+                                                                             frame.camera_pose, boxes))}
+    assert received.keys() == expected.keys()
+    for name, translation in expected.items():  # bf16 keeps about 3 significant digits
+        np.testing.assert_allclose(received[name], translation, atol=2e-2 if bf16 else 1e-4)
+
+
 def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_path: Path) -> None:
     log = tmp_path / "bad.log"
     proc = _start_node(checkpoint, log, "-p", "input_qos:=fastest")
@@ -304,4 +341,4 @@ def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_p
     assert "input_qos must be sensor_data or reliable" in log.read_text()
     proc = _start_node(checkpoint, log, "-p", "backend:=tensorrt")
     assert proc.wait(timeout=60) == 2
-    assert "parameter backend must be one of torch, onnxruntime, openvino" in log.read_text()
+    assert "parameter backend must be one of auto, torch, onnxruntime, openvino" in log.read_text()

@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from bags.reader import BagError
-from videopose_ros.backends.base import BACKENDS, PRECISIONS
+from videopose_ros.backends.choice import AUTO, BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.model.checkpoint import CheckpointError
 
@@ -205,7 +205,8 @@ def _play(args: argparse.Namespace) -> None:
     rclpy.init()
     node = rclpy.create_node("videopose_player")
     try:
-        sent = play(args.bag, node, rate=args.rate, loop=args.loop, clock=args.clock, topics=args.topics)
+        sent = play(args.bag, node, rate=args.rate, loop=args.loop, clock=args.clock, topics=args.topics,
+                    preload=args.preload)
         print(f"published {sent} messages")
     except KeyboardInterrupt:
         pass
@@ -249,12 +250,23 @@ def _export(args: argparse.Namespace) -> None:
     print(f"wrote {exported.folder / 'manifest.json'}")
 
 
+def _choose_backend(args: argparse.Namespace) -> None:
+    """``auto`` in --backend / --precision replaced by this machine's choice (said on stderr), so
+    that reports and the node name what ran."""
+    choice = choose_backend(args.backend, args.precision, getattr(args, "device", "cpu"))
+    if AUTO in (args.backend, args.precision):
+        print(f"videopose {args.command}: {choice.backend} in {choice.precision} ({choice.reason})", file=sys.stderr)
+    args.backend, args.precision = choice.backend, choice.precision
+
+
 def _add_backend_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--backend", choices=BACKENDS, default="torch",
-                        help="inference backend (default torch; the ONNX ones export on first use into the cache, "
-                        "or take an export folder as --checkpoint)")
-    parser.add_argument("--precision", choices=PRECISIONS, default="float32",
-                        help="float32 (default) or bfloat16 (torch autocast, OpenVINO's bf16 hint)")
+    parser.add_argument("--backend", choices=BACKEND_CHOICES, default="torch",
+                        help="inference backend (default torch, the reference; auto: the fastest here, as pose_node "
+                        "picks it; the ONNX ones export on first use into the cache, or take an export folder as "
+                        "--checkpoint)")
+    parser.add_argument("--precision", choices=PRECISION_CHOICES, default=AUTO,
+                        help="float32, bfloat16 (torch autocast, OpenVINO's bf16 hint) or int8 (ONNX backends); "
+                        "default auto: bfloat16 on openvino with bf16 hardware, else float32")
     parser.add_argument("--threads", type=_positive, default=None,
                         help="inference threads (default: the cores this process may use)")
 
@@ -390,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--loop", action="store_true", help="start over at the end (stamps jump back)")
     play.add_argument("--clock", action="store_true", help="publish /clock with the bag time (for use_sim_time)")
     play.add_argument("--topics", nargs="*", help="only these topics (default: all)")
+    play.add_argument("--preload", action="store_true",
+                      help="read the whole bag into memory before playing, so that decompressing it does not take "
+                      "CPU from the nodes it feeds (about 7 ms per 640x480 frame of a zstd bag)")
     play.set_defaults(run=_play)
 
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
@@ -414,10 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="instead: the engine's whole step on 640x480 frames per backend, side by side, with "
                        "the ratio to eager torch (default: torch torch:bfloat16 onnxruntime openvino "
                        "openvino:bfloat16)")
-    bench.add_argument("--backend", choices=BACKENDS, default="torch",
-                       help="--node: the node's inference backend (default torch)")
-    bench.add_argument("--precision", choices=PRECISIONS, default="float32",
-                       help="--node: the node's precision (default float32)")
+    bench.add_argument("--backend", choices=BACKEND_CHOICES, default=AUTO,
+                       help="--node: the node's inference backend (default auto, as the node's default)")
+    bench.add_argument("--precision", choices=PRECISION_CHOICES, default=AUTO,
+                       help="--node: the node's precision (default auto)")
     bench.add_argument("--convert", metavar="ROOT", help="instead: time converting the first sequence of ROOT to a "
                        "bag against reading its files (JSON)")
     bench.set_defaults(run=_bench)
@@ -428,6 +443,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = build_parser().parse_args(argv)
     run: Callable[[argparse.Namespace], None] = args.run
     try:
+        if hasattr(args, "backend") and (args.command != "bench" or args.node):  # bench --node, eval, replay
+            _choose_backend(args)
         run(args)
     except (DatasetError, CheckpointError, BagError, ValueError, OSError) as exc:
         print(f"videopose {args.command}: error: {exc}", file=sys.stderr)

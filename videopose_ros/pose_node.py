@@ -56,7 +56,8 @@ from msg_adapters.sensors import (
     rgb_to_image,
 )
 from msg_adapters.types import RclpyTypes, header, stamp_ns
-from videopose_ros.backends.base import BACKENDS, PRECISIONS, check_choice
+from videopose_ros.backends.base import check_choice
+from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import EncodedImage, EngineConfig, EngineFrame, ObjectPose, PoseEstimator
 from videopose_ros.motion import PoseBuffer
@@ -111,10 +112,11 @@ class PoseNode(Node):
         self._declare_parameters()
         p = self._params()
         self.types = RclpyTypes()
+        choice = choose_backend(p["backend"], p["precision"], p["device"])
         self.engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
                                                     config=EngineConfig(min_score=p["min_score"],
                                                                         max_gap_s=p["max_gap_s"]),
-                                                    backend=p["backend"], precision=p["precision"],
+                                                    backend=choice.backend, precision=choice.precision,
                                                     threads=p["threads"] or None)
         self.engine.warm_up(p["warm_up_objects"])
         image_from_cdr(serialize_message(Image()))  # builds rosbags' type store now, not on the first image (0.2 s)
@@ -181,7 +183,7 @@ class PoseNode(Node):
         self._worker.start()
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
-            f"VideoPose on {p['device']} with {p['backend']} in {p['precision']} "
+            f"VideoPose on {p['device']} with {choice.backend} in {choice.precision} ({choice.reason}) "
             f"({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
             f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}")
 
@@ -197,11 +199,13 @@ class PoseNode(Node):
             description="model checkpoint; empty: the shipped temporal model", read_only=True))
         self.declare_parameter("device", "cpu", ParameterDescriptor(description="torch device: cpu or cuda",
                                                                     read_only=True))
-        self.declare_parameter("backend", "torch", ParameterDescriptor(
-            description=f"inference backend: {', '.join(BACKENDS)} (the ONNX ones export on first use into the "
-            "cache; checkpoint may then be an export folder)", read_only=True))
-        self.declare_parameter("precision", "float32", ParameterDescriptor(
-            description=f"numeric precision: {', '.join(PRECISIONS)} (bfloat16: torch or openvino)", read_only=True))
+        self.declare_parameter("backend", "auto", ParameterDescriptor(
+            description=f"inference backend: {', '.join(BACKEND_CHOICES)} (auto: openvino on CPUs with bf16 "
+            "hardware, else onnxruntime; the ONNX ones export on first use into the cache; checkpoint may then be "
+            "an export folder)", read_only=True))
+        self.declare_parameter("precision", "auto", ParameterDescriptor(
+            description=f"numeric precision: {', '.join(PRECISION_CHOICES)} (auto: bfloat16 on openvino with bf16 "
+            "hardware, else float32; bfloat16: torch or openvino; int8: the ONNX ones)", read_only=True))
         self.declare_parameter("threads", 0, ParameterDescriptor(
             description="inference threads; 0: the cores this process may use", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
@@ -239,8 +243,8 @@ class PoseNode(Node):
             "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
             "encode_early", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
-        check_choice("parameter backend", p["backend"], BACKENDS)
-        check_choice("parameter precision", p["precision"], PRECISIONS)
+        check_choice("parameter backend", p["backend"], BACKEND_CHOICES)
+        check_choice("parameter precision", p["precision"], PRECISION_CHOICES)
         if p["input_qos"] not in ("sensor_data", "reliable"):
             raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
         extrinsic = list(p["odom_extrinsic"])
