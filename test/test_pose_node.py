@@ -231,6 +231,14 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         h.send(0, back)
         assert h.spin_until(lambda: bool(h.outputs_at(back)))
         assert h.spin_until(lambda: int(h.diagnostics()["memory_resets"]) >= 1, timeout=5)
+        # at a bag loop the first image of the next pass may come before the last frame's partners:
+        # that frame still pairs and is published
+        last, first = 3 * second, 1 * second + second // 30
+        h._send_image(1, last, "rgb8")
+        h.send(0, first)
+        assert h.spin_until(lambda: bool(h.outputs_at(first)))
+        h._send_partners(1, last, info=True, odom_nan=False, info_size=None, extra_class=None, odom=True)
+        assert h.spin_until(lambda: bool(h.outputs_at(last)))
         # a burst faster than inference: frames are skipped, none queue up, the newest is processed
         burst = [10 * second + i * 1_000_000 for i in range(30)]
         for i, s in enumerate(burst):

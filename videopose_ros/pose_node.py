@@ -65,7 +65,7 @@ from videopose_ros.overlay import draw_overlay
 
 THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
-UNPAIRED_WINDOW_NS = 500_000_000  # an image this far in time from the newest one stops waiting
+UNPAIRED_WAIT_S = 0.5  # the longest an image waits (wall time) for its camera_info / detections
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
 GIL_SWITCH_S = 0.0005
 
@@ -292,8 +292,10 @@ class PoseNode(Node):
 
     def _on_image(self, raw: bytes) -> None:
         """Hold the image until its camera_info (and detections, when used) with the same stamp
-        are there, since topics arrive in any order; the oldest of too many waiting images is
-        given up."""
+        are there, since topics arrive in any order. When an image comes, those that have waited
+        longer than UNPAIRED_WAIT_S, and the oldest of too many waiting, are given up. The wait is
+        timed by the clock, not by stamps, so that the last frame before a bag loop still pairs
+        when the loop's first image comes before that frame's partners."""
         self.stats["received"] += 1
         try:
             msg = image_from_cdr(raw)
@@ -309,13 +311,17 @@ class PoseNode(Node):
             self.stats["rejected"] += 1
             self._warn(f"image: {str(exc)[:40]}", f"image at {newest / 1e9:.3f} s skipped: {exc}")
             return
+        if newest in self._unpaired:  # the same stamp again (a very short bag looped): the older one is given up
+            del self._unpaired[newest]
+            self.stats["rejected"] += 1
+            self._warn("same stamp", f"image at {newest / 1e9:.3f} s skipped: a newer image has the same stamp")
         self._unpaired[newest] = (msg, rgb, received)
         if self.encode_early:
             with self._slot_lock:
                 if not self._busy and self._slot is None:
                     self._early = rgb
                     self._slot_lock.notify()
-        stale = [s for s in self._unpaired if abs(newest - s) > UNPAIRED_WINDOW_NS]
+        stale = [s for s, (_, _, at) in self._unpaired.items() if received - at > UNPAIRED_WAIT_S]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
             stale.append(next(s for s in self._unpaired if s not in stale))
         for old in stale:  # too many waiting, or too far from the newest image: given up
