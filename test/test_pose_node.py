@@ -294,7 +294,7 @@ def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, s
         assert h.spin_until(lambda: h.diagnostics().get("processed") == "3", timeout=5)
         early_ms.append(float(h.diagnostics()["stage_early_ms"]))
 
-    _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", "backend:=openvino")
+    _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", "backend:=openvino", "-p", "precision:=float32")
     assert early_ms[0] > 0.0  # the dense stage ran while the frames waited for their partners
     classes = load_classes(synthetic_root)
     frames = [load_frame(synthetic_root, f, classes) for f in list_frames(synthetic_root, "0000")]

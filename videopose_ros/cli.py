@@ -251,10 +251,11 @@ def _export(args: argparse.Namespace) -> None:
 
 
 def _choose_backend(args: argparse.Namespace) -> None:
-    """``auto`` in --backend / --precision replaced by this machine's choice (said on stderr), so
-    that reports and the node name what ran."""
+    """``auto`` in --backend / --precision replaced by this machine's choice, so that reports and
+    the node name what ran; said on stderr where it was a choice (--backend auto, or a precision
+    other than float32), not for the plain default of a named backend."""
     choice = choose_backend(args.backend, args.precision, getattr(args, "device", "cpu"))
-    if AUTO in (args.backend, args.precision):
+    if args.backend == AUTO or (args.precision == AUTO and choice.precision != "float32"):
         print(f"videopose {args.command}: {choice.backend} in {choice.precision} ({choice.reason})", file=sys.stderr)
     args.backend, args.precision = choice.backend, choice.precision
 
