@@ -31,6 +31,7 @@ from videopose_ros.metrics import ResultsTable
 NODE = "pose_node"
 POSE_NODE_MODULE = "videopose_ros.pose_node"
 ECHO_NODE_MODULE = "bags.echo_node"  # the transport floor: same topics, no inference
+STARTUP_S = 300.0  # the longest wait for the node to announce itself (an ONNX backend's first use exports: 45 s)
 QUIET_S = 15.0  # the longest wait, after playback, for outputs still in inference
 SETTLE_S = 0.5  # diagnostics count as final once sent this long after the last image was played
 DIAGNOSTICS_S = 2.5  # pose_node publishes /diagnostics every second: the longest wait for the next one
@@ -97,7 +98,7 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
 
 
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
-             record: bool = False, log: Path | None = None, startup_s: float = 60.0,
+             record: bool = False, log: Path | None = None, startup_s: float = STARTUP_S,
              parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE,
              preload: bool = False) -> LiveRun:
     """Play ``bag`` into a fresh node (``module``, with these extra node ``parameters``) and collect

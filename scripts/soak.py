@@ -18,7 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bags.live import diagnostics_account_for, node_inputs, start_node
+from bags.live import STARTUP_S, diagnostics_account_for, node_inputs, start_node
 from bags.player import play
 from videopose_ros.backends.choice import choose_backend
 from videopose_ros.dds import use_large_image_transport
@@ -32,7 +32,6 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-STARTUP_S = 300.0  # the longest wait for the node to subscribe (an ONNX backend's first use exports the model)
 FINAL_WAIT_S = 15.0  # after playback, the longest wait for diagnostics that cover the last output
 
 
