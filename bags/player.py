@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import importlib
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from bags.reader import BagError, bag_path
@@ -54,8 +54,11 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
                     raise BagError(f"{path}: no topics {sorted(missing)} (it has {sorted(reader.topics)})")
             publishers = {c.topic: node.create_publisher(_message_class(c.msgtype), c.topic, qos) for c in connections}
             clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
-            loaded = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages(connections=connections)] if preload \
-                else None
+
+            def read() -> Iterator[tuple[str, int, bytes]]:
+                return ((c.topic, t, bytes(raw)) for c, t, raw in reader.messages(connections=connections))
+
+            loaded = list(read()) if preload else None
             deadline = time.monotonic() + wait_timeout_s
             while any(publishers[t].get_subscription_count() == 0 for t in wait_for if t in publishers):
                 if time.monotonic() > deadline:
@@ -65,9 +68,7 @@ def play(path: str | Path, node: object, rate: float = 1.0, loop: bool = False, 
             time.sleep(0.5)  # let subscribers discover the publishers
             while True:
                 start_wall, start_bag = time.monotonic(), None
-                messages = loaded if loaded is not None else (
-                    (c.topic, t, bytes(raw)) for c, t, raw in reader.messages(connections=connections))
-                for topic, timestamp, raw in messages:
+                for topic, timestamp, raw in loaded if loaded is not None else read():
                     if stop is not None and stop.is_set():
                         return sent
                     start_bag = timestamp if start_bag is None else start_bag

@@ -56,7 +56,6 @@ from msg_adapters.sensors import (
     rgb_to_image,
 )
 from msg_adapters.types import RclpyTypes, header, stamp_ns
-from videopose_ros.backends.base import check_choice
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import EncodedImage, EngineConfig, EngineFrame, ObjectPose, PoseEstimator
@@ -112,7 +111,7 @@ class PoseNode(Node):
         self._declare_parameters()
         p = self._params()
         self.types = RclpyTypes()
-        choice = choose_backend(p["backend"], p["precision"], p["device"])
+        choice = p["backend_choice"]
         self.engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
                                                     config=EngineConfig(min_score=p["min_score"],
                                                                         max_gap_s=p["max_gap_s"]),
@@ -243,8 +242,10 @@ class PoseNode(Node):
             "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
             "encode_early", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
-        check_choice("parameter backend", p["backend"], BACKEND_CHOICES)
-        check_choice("parameter precision", p["precision"], PRECISION_CHOICES)
+        try:  # auto resolved here, where a bad name is refused
+            p["backend_choice"] = choose_backend(p["backend"], p["precision"], p["device"])
+        except ValueError as exc:
+            raise ValueError(f"parameter {exc}") from exc
         if p["input_qos"] not in ("sensor_data", "reliable"):
             raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
         extrinsic = list(p["odom_extrinsic"])
@@ -324,7 +325,7 @@ class PoseNode(Node):
         stale = [s for s, (_, _, at) in self._unpaired.items() if received - at > UNPAIRED_WAIT_S]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
             stale.append(next(s for s in self._unpaired if s not in stale))
-        for old in stale:  # too many waiting, or too far from the newest image: given up
+        for old in stale:  # waited too long, or too many waiting: given up
             del self._unpaired[old]
             self.stats["rejected"] += 1
             missing = "camera_info" if self._match(self.camera_infos, old) is None else "detections"

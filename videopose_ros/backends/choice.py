@@ -39,14 +39,14 @@ def choose_backend(backend: str, precision: str, device: str = "cpu",
     check_choice("precision", precision, PRECISION_CHOICES)
     if backend != AUTO and precision != AUTO:
         return BackendChoice(backend, precision, "as configured")
+    if backend == AUTO and device != "cpu":
+        return BackendChoice("torch", "float32" if precision == AUTO else precision, f"device {device}")
     if cpu_flags is None:
         from videopose_ros.machine import cpu_description
 
         cpu_flags = cpu_description()["cpu_flags"]
     bf16 = any(flag in cpu_flags for flag in BF16_FLAGS)
     hardware = "the CPU has bf16 hardware (AMX or AVX-512 BF16)" if bf16 else "the CPU has no bf16 hardware"
-    if backend == AUTO and device != "cpu":
-        return BackendChoice("torch", "float32" if precision == AUTO else precision, f"device {device}")
     if backend == AUTO:
         wanted = precision if precision != AUTO else ("bfloat16" if bf16 else "float32")
         runtime = "onnxruntime" if wanted == "float32" else "openvino"
