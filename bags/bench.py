@@ -6,6 +6,7 @@ import bisect
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,26 +61,29 @@ class EnginePass:
 
 
 def _engine_pass(engine: object, inputs: list, due_s: list[float] | None,
-                 stages: dict[str, list[float]] | None = None) -> EnginePass:
+                 stages: dict[str, list[float]] | None = None,
+                 clock: Callable[[], float] = time.perf_counter,
+                 sleep: Callable[[float], None] = time.sleep) -> EnginePass:
     """The engine over ``inputs`` from a fresh memory: back to back, or fed at the times in
     ``due_s`` (seconds from the first) with the node's policy, sleeping until a frame is due and,
     when a step ends after later frames came due, taking the newest and skipping the rest. The
     paced latency is then the bare engine's "stamp to poses" at the node's input rate, waiting
-    included. Per-stage milliseconds go to ``stages``."""
+    included. Per-stage milliseconds go to ``stages``. ``clock`` and ``sleep`` are the time source
+    (a test passes a simulated one, so that the schedule does not depend on the machine's load)."""
     engine.reset()
     out = EnginePass()
-    start = time.perf_counter()
+    start = clock()
     index = 0
     while index < len(inputs):
         if due_s is not None:
-            newest_due = bisect.bisect_right(due_s, time.perf_counter() - start) - 1
+            newest_due = bisect.bisect_right(due_s, clock() - start) - 1
             if newest_due > index:
                 out.skipped += newest_due - index
                 index = newest_due
-            time.sleep(max(0.0, start + due_s[index] - time.perf_counter()))
-        begin = time.perf_counter()
+            sleep(max(0.0, start + due_s[index] - clock()))
+        begin = clock()
         engine.step(inputs[index])
-        end = time.perf_counter()
+        end = clock()
         out.step_ms.append(1000.0 * (end - begin))
         if due_s is not None:
             out.latency_ms.append(1000.0 * (end - start - due_s[index]))

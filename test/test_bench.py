@@ -74,32 +74,55 @@ def test_backend_specs_are_checked() -> None:
         BackendSpec.parse("torch:float16")
 
 
-class _SleepingEngine:
-    """An engine whose every step takes ``step_s``; it records which frames it was given."""
+class _SimulatedClock:
+    """Time that passes only when slept or stepped through, so a schedule test is exact."""
 
-    def __init__(self, step_s: float) -> None:
-        self.step_s, self.frames, self.timings = step_s, [], {"dense": 0.0}
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.now += seconds
+
+
+class _TimedEngine:
+    """An engine whose every step takes ``step_s`` of the clock; it records which frames it was given."""
+
+    def __init__(self, clock: _SimulatedClock, step_s: float) -> None:
+        self.clock, self.step_s, self.frames, self.timings = clock, step_s, [], {"dense": step_s}
 
     def reset(self) -> None:
         self.frames.clear()
 
     def step(self, frame: int) -> list:
         self.frames.append(frame)
-        time.sleep(self.step_s)
+        self.clock.sleep(self.step_s)
         return []
 
 
 def test_the_paced_engine_takes_the_newest_due_frame_as_the_node_does() -> None:
     from bags.bench import _engine_pass
 
-    engine = _SleepingEngine(0.046)
+    clock = _SimulatedClock()
+    engine = _TimedEngine(clock, 0.046)
     due_s = [0.020 * i for i in range(10)]  # a frame every 20 ms, a step of 46 ms
-    paced = _engine_pass(engine, list(range(10)), due_s)
+    stages: dict[str, list[float]] = {}
+    paced = _engine_pass(engine, list(range(10)), due_s, stages, clock=clock, sleep=clock.sleep)
     # frame 0 ends at 46 ms, when frame 2 is the newest due; frame 2 ends at 92 (frame 4 due at 80),
     # frame 4 at 138 (frame 6), frame 6 at 184 (frame 9 due at 180)
     assert engine.frames == [0, 2, 4, 6, 9] and paced.skipped == 5
     expected = [46, 92 - 40, 138 - 80, 184 - 120, 230 - 180]  # due time -> poses, waiting included
-    assert paced.latency_ms == pytest.approx(expected, abs=3.0)
-    back_to_back = _engine_pass(engine, list(range(10)), None)
+    assert paced.latency_ms == pytest.approx(expected, abs=1e-6)
+    assert stages == {"dense": pytest.approx([46.0] * 5)}
+    # a step shorter than the frame interval: every frame, each started when it is due
+    engine.step_s = 0.015
+    clock.now = 7.0
+    relaxed = _engine_pass(engine, list(range(10)), due_s, clock=clock, sleep=clock.sleep)
+    assert engine.frames == list(range(10)) and relaxed.skipped == 0
+    assert relaxed.latency_ms == pytest.approx([15.0] * 10) and clock.now == pytest.approx(7.0 + 0.18 + 0.015)
+    engine.step_s = 0.046
+    back_to_back = _engine_pass(engine, list(range(10)), None, clock=clock, sleep=clock.sleep)
     assert engine.frames == list(range(10)) and back_to_back.skipped == 0 and not back_to_back.latency_ms
-    assert back_to_back.step_ms == pytest.approx([46.0] * 10, abs=3.0)
+    assert back_to_back.step_ms == pytest.approx([46.0] * 10)
