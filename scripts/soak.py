@@ -36,13 +36,13 @@ FINAL_WAIT_S = 15.0  # after playback, the longest wait for diagnostics that cov
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("bag")
-    parser.add_argument("--minutes", type=float, default=10.0)
-    parser.add_argument("--checkpoint", default=None)
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    parser.add_argument("bag", help="a converted bag (a folder with metadata.yaml)")
+    parser.add_argument("--minutes", type=float, default=10.0, help="how long to play (default 10)")
+    parser.add_argument("--checkpoint", default=None, help="model checkpoint (default: the shipped temporal model)")
     parser.add_argument("--backend", default="auto", help="the node's backend (auto, torch, onnxruntime, openvino)")
     parser.add_argument("--precision", default="auto", help="the node's precision (auto, float32, bfloat16, int8)")
-    parser.add_argument("--out", default=None)
+    parser.add_argument("--out", default=None, help="also write the JSON to this file")
     args = parser.parse_args()
 
     import rclpy

@@ -350,3 +350,9 @@ def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_p
     proc = _start_node(checkpoint, log, "-p", "backend:=tensorrt")
     assert proc.wait(timeout=60) == 2
     assert "parameter backend must be one of auto, torch, onnxruntime, openvino" in log.read_text()
+    broken = tmp_path / "broken.pt"  # loaded on the inference thread; its error still ends the node at start
+    broken.write_text("not a checkpoint")
+    proc = _start_node(broken, log)
+    assert proc.wait(timeout=60) == 2
+    errors = [line for line in log.read_text().splitlines() if line.startswith("pose_node: error:")]
+    assert len(errors) == 1 and f"{broken}: not a readable checkpoint" in errors[0]

@@ -61,6 +61,7 @@ from videopose_ros.data.shapes import class_extents
 from videopose_ros.engine import EncodedImage, EngineConfig, EngineFrame, ObjectPose, PoseEstimator
 from videopose_ros.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
+from videopose_ros.owned_thread import start_owned_thread
 
 THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
@@ -112,12 +113,14 @@ class PoseNode(Node):
         p = self._params()
         self.types = RclpyTypes()
         choice = p["backend_choice"]
-        self.engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
-                                                    config=EngineConfig(min_score=p["min_score"],
-                                                                        max_gap_s=p["max_gap_s"]),
-                                                    backend=choice.backend, precision=choice.precision,
-                                                    threads=p["threads"] or None)
-        self.engine.warm_up(p["warm_up_objects"])
+        self._slot: PendingFrame | None = None
+        self._early: np.ndarray | None = None  # an image's pixels offered to the idle thread
+        self._encoding: EarlyEncoding | None = None  # its dense stage, for when it is paired
+        self._busy = False  # the inference thread is at work
+        self._slot_lock = threading.Condition()
+        self._stop = False
+        # loaded on the inference thread that runs it (see videopose_ros.owned_thread); errors come here
+        self.engine, self._worker = start_owned_thread(lambda: self._load_engine(p), self._work, "videopose-inference")
         image_from_cdr(serialize_message(Image()))  # builds rosbags' type store now, not on the first image (0.2 s)
         self.classes = self.engine.classes
         self.report = set(p["classes"]) if p["classes"] else set(self.classes)
@@ -164,22 +167,14 @@ class PoseNode(Node):
         self.publish_overlay = p["publish_overlay"]
         self.create_service(Trigger, "~/reset", self._on_reset)
 
-        self._slot: PendingFrame | None = None
-        self._early: np.ndarray | None = None  # an image's pixels offered to the idle thread
-        self._encoding: EarlyEncoding | None = None  # its dense stage, for when it is paired
-        self._busy = False  # the inference thread is at work
         self._last_warned: dict[str, float] = {}
         # stamp -> (image as rosbags reads it, its pixels, arrival time) waiting for its partners
         self._unpaired: OrderedDict[int, tuple[object, np.ndarray, float]] = OrderedDict()
-        self._slot_lock = threading.Condition()
-        self._stop = False
         self._published_tracks: set[int] = set()
         self.stats = {"received": 0, "processed": 0, "skipped": 0, "rejected": 0, "without_odometry": 0}
         self.latencies: deque[float] = deque(maxlen=300)
         self.process_times: deque[float] = deque(maxlen=300)
         self.stage_times: dict[str, deque[float]] = {name: deque(maxlen=300) for name in NODE_STAGES}
-        self._worker = threading.Thread(target=self._work, name="videopose-inference", daemon=True)
-        self._worker.start()
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"VideoPose on {p['device']} with {choice.backend} in {choice.precision} ({choice.reason}) "
@@ -357,7 +352,18 @@ class PoseNode(Node):
 
     # --- inference and outputs ----------------------------------------------------------------
 
+    @staticmethod
+    def _load_engine(p: dict) -> PoseEstimator:
+        choice = p["backend_choice"]
+        engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
+                                               config=EngineConfig(min_score=p["min_score"], max_gap_s=p["max_gap_s"]),
+                                               backend=choice.backend, precision=choice.precision,
+                                               threads=p["threads"] or None)
+        engine.warm_up(p["warm_up_objects"])
+        return engine
+
     def _work(self) -> None:
+        """The inference loop; frames come only once __init__ is done and ``self.engine`` is set."""
         while True:
             with self._slot_lock:
                 while self._slot is None and self._early is None and not self._stop:
