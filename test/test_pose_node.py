@@ -255,13 +255,18 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
         h.send(0, odd, extra_class="999_unicorn")
         assert h.spin_until(lambda: bool(h.outputs_at(odd)))
         assert {d.results[0].hypothesis.class_id for d in h.outputs_at(odd)[0].detections} == classes_sent
-        # the reset service
+        # the reset service: answered once the inference thread has cleared the memory, counted once
+        seen = len(h.got["diagnostics"])  # two more, so that the latest was sent after frame `odd`
+        assert h.spin_until(lambda: len(h.got["diagnostics"]) >= seen + 2, timeout=5)
+        resets = int(h.diagnostics()["memory_resets"])
         assert h.reset_client.wait_for_service(timeout_sec=10)
         future = h.reset_client.call_async(__import__("std_srvs.srv", fromlist=["Trigger"]).Trigger.Request())
         assert h.spin_until(future.done) and future.result().success
-        after = 20 * second
+        assert future.result().message == "memory cleared"
+        after = odd + second // 30  # within max_gap_s of the last frame: no reset of its own
         h.send(0, after)
         assert h.spin_until(lambda: bool(h.outputs_at(after)))
+        assert h.spin_until(lambda: int(h.diagnostics()["memory_resets"]) == resets + 1, timeout=5)
         assert not h.outputs_at(1 * second)
 
     log = _run(checkpoint, synthetic_root, tmp_path, True, body)

@@ -68,6 +68,7 @@ MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
 UNPAIRED_WAIT_S = 0.5  # the longest an image waits (wall time) for its camera_info / detections
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
 GIL_SWITCH_S = 0.0005
+RESET_WAIT_S = 5.0  # the longest ~/reset waits for the step in progress to end
 
 
 @dataclass
@@ -119,6 +120,7 @@ class PoseNode(Node):
         self._busy = False  # the inference thread is at work
         self._slot_lock = threading.Condition()
         self._stop = False
+        self._reset_requested = False  # ~/reset: the inference thread clears the memory between steps
         # loaded on the inference thread that runs it (see videopose_ros.owned_thread); errors come here
         self.engine, self._worker = start_owned_thread(lambda: self._load_engine(p), self._work, "videopose-inference")
         image_from_cdr(serialize_message(Image()))  # builds rosbags' type store now, not on the first image (0.2 s)
@@ -366,10 +368,16 @@ class PoseNode(Node):
         """The inference loop; frames come only once __init__ is done and ``self.engine`` is set."""
         while True:
             with self._slot_lock:
-                while self._slot is None and self._early is None and not self._stop:
+                while self._slot is None and self._early is None and not self._reset_requested and not self._stop:
                     self._slot_lock.wait(timeout=0.5)
                 if self._stop:
                     return
+                if self._reset_requested:
+                    self.engine.reset()
+                    self._reset_requested = False
+                    self._slot_lock.notify_all()  # the waiting ~/reset call
+                    if self._slot is None and self._early is None:
+                        continue
                 pending, self._slot = self._slot, None
                 early, self._early = self._early, None  # a paired frame goes first; the offer lapses
                 self._busy = True
@@ -457,10 +465,19 @@ class PoseNode(Node):
             self.pub_overlay.publish(rgb_to_image(types, picture, header))
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.engine.reset()
-        response.success = True
-        response.message = "memory cleared"
-        self.get_logger().info("memory reset on request")
+        """Clear the memory on the inference thread, between two steps (never during one), and
+        answer once it is done."""
+        with self._slot_lock:
+            self._reset_requested = True
+            self._slot_lock.notify_all()
+            response.success = self._slot_lock.wait_for(lambda: not self._reset_requested, timeout=RESET_WAIT_S)
+        if response.success:
+            response.message = "memory cleared"
+            self.get_logger().info("memory reset on request")
+        else:
+            response.message = (f"inference busy for over {RESET_WAIT_S:.0f} s: "
+                                "the memory is cleared before the next frame")
+            self.get_logger().warning(response.message)
         return response
 
     def _publish_diagnostics(self) -> None:
