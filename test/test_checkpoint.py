@@ -44,8 +44,15 @@ def test_refuses_a_checkpoint_for_other_classes(tmp_path: Path) -> None:
 
 def test_damaged_or_foreign_files_are_named(tmp_path: Path) -> None:
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(CheckpointError, match=r"junk\.pt: not a readable checkpoint"):
+    with pytest.raises(CheckpointError, match=r"junk\.pt: not a readable checkpoint") as junk:
         load_checkpoint(tmp_path / "junk.pt")
+    assert "weights_only" not in str(junk.value)  # torch's advice to unpickle code is not passed on
+    torch.save({"format": "videopose-checkpoint-1", "extra": Path("x")}, tmp_path / "code.pt")  # a pickled class
+    with pytest.raises(CheckpointError, match="read as data only"):
+        load_checkpoint(tmp_path / "code.pt")
+    (tmp_path / "cut.pt").write_bytes((tmp_path / "code.pt").read_bytes()[:100])  # a truncated zip archive
+    with pytest.raises(CheckpointError, match=r"cut\.pt: not a readable checkpoint \(RuntimeError"):
+        load_checkpoint(tmp_path / "cut.pt")
     torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
     with pytest.raises(CheckpointError, match="not a videopose checkpoint"):
         load_checkpoint(tmp_path / "other.pt")

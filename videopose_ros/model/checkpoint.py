@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import pickle
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -59,7 +60,10 @@ def read_payload(path: str | Path, map_location: str = "cpu") -> dict:
         raise CheckpointError(f"{path}: no such file")
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as exc:  # torch raises pickle, zip and runtime errors for damaged files
+    except pickle.UnpicklingError as exc:  # torch's own text here suggests weights_only=False: not for us
+        raise CheckpointError(f"{path}: not a readable checkpoint (not a torch file, or one holding code "
+                              "besides data; checkpoints are read as data only)") from exc
+    except Exception as exc:  # torch raises zip and runtime errors for damaged files
         reason = f"{exc.__class__.__name__}: {first_line(exc)}"
         raise CheckpointError(f"{path}: not a readable checkpoint ({reason})") from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
