@@ -147,7 +147,9 @@ def test_bench_node_reports_the_node_its_transport_floor_and_the_engine(bag: Pat
 def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path, tmp_path: Path, domain: None) -> None:
     checkpoint = _tiny_checkpoint(synthetic_root, tmp_path / "tiny.pt")
     classes = load_classes(synthetic_root)
-    run = run_live(bag, checkpoint, boxes="gt", rate=0.2, record=True, log=tmp_path / "node.log")
+    # the node on eager torch float32 like the offline replay (its default, auto, may pick OpenVINO bf16)
+    run = run_live(bag, checkpoint, boxes="gt", rate=0.2, record=True, log=tmp_path / "node.log",
+                   parameters={"backend": "torch", "precision": "float32"})
     live = score_live(bag, run, classes)
     offline = replay([bag], PoseEstimator.from_checkpoint(checkpoint), boxes="gt", progress=False)
     assert live["frames_without_output"] == 0, (tmp_path / "node.log").read_text()
