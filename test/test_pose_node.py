@@ -1,5 +1,6 @@
 """pose_node over real DDS (loopback, its own domain): outputs stamped with the image, the reset
-service, and bad input that is logged and skipped while the node keeps publishing good frames."""
+service, and bad input that is logged and skipped while the node keeps publishing good frames;
+bag time through ``use_sim_time``, and a clean exit on Ctrl-C."""
 
 from __future__ import annotations
 
@@ -361,3 +362,54 @@ def test_a_bad_parameter_is_refused_with_a_clear_message(checkpoint: Path, tmp_p
     assert proc.wait(timeout=60) == 2
     errors = [line for line in log.read_text().splitlines() if line.startswith("pose_node: error:")]
     assert len(errors) == 1 and f"{broken}: not a readable checkpoint" in errors[0]
+
+
+@pytest.mark.slow
+def test_node_runs_on_bag_time_and_stops_cleanly_on_ctrl_c(checkpoint: Path, synthetic_root: Path,
+                                                          tmp_path: Path) -> None:
+    """``use_sim_time``: /clock carries bag time (as ``videopose play --clock`` does), the outputs
+    keep the images' stamps and /diagnostics is stamped with bag time, not wall time. Then SIGINT,
+    as Ctrl-C sends: the node exits 0 without a traceback."""
+    import signal
+
+    from rosgraph_msgs.msg import Clock
+
+    log = tmp_path / "node.log"
+    proc = _start_node(checkpoint, log, "-p", "use_detections:=true", "-p", "use_sim_time:=true")
+    h = Harness(synthetic_root, True)
+    bag_start = 1000 * 1_000_000_000
+    try:
+        assert h.spin_until(lambda: bool(h.got["label_info"]), timeout=STARTUP_S), log.read_text()
+        pub_clock = h.node.create_publisher(Clock, "/clock", 10)
+        h.spin_until(lambda: min(h.node.count_subscribers("/clock"), h.node.count_subscribers(f"{NS}/detections")) > 0)
+        clock_ns = bag_start
+
+        def tick() -> None:  # bag time 0.2 s on
+            nonlocal clock_ns
+            clock_ns += 200_000_000
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(clock_ns, 1_000_000_000)
+            pub_clock.publish(msg)
+
+        stamps = [bag_start + i * 1_000_000_000 // 30 for i in range(3)]
+        for i, stamp in enumerate(stamps):
+            tick()
+            h.send(i, stamp)
+            assert h.spin_until(lambda s=stamp: bool(h.outputs_at(s)))
+        seen = len(h.got["diagnostics"])
+        deadline = time.monotonic() + 20
+        while len(h.got["diagnostics"]) < seen + 2 and time.monotonic() < deadline:
+            tick()
+            h.spin_until(lambda: False, timeout=0.05)
+        assert len(h.got["diagnostics"]) >= seen + 2, log.read_text()
+        stamp = h.got["diagnostics"][-1].header.stamp
+        assert bag_start <= stamp.sec * 1_000_000_000 + stamp.nanosec <= clock_ns  # bag time, not wall time
+        assert proc.poll() is None, log.read_text()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0, log.read_text()
+    finally:
+        h.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=20)
+    assert "Traceback" not in log.read_text(), log.read_text()
