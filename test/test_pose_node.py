@@ -413,3 +413,36 @@ def test_node_runs_on_bag_time_and_stops_cleanly_on_ctrl_c(checkpoint: Path, syn
             proc.kill()
             proc.wait(timeout=20)
     assert "Traceback" not in log.read_text(), log.read_text()
+
+
+@pytest.mark.slow
+def test_the_overlay_is_the_image_with_the_poses_drawn(checkpoint: Path, synthetic_root: Path, tmp_path: Path) -> None:
+    """~/overlay (drawn only while subscribed): the input image's header and size, rgb8, equal to
+    the image away from the objects and drawn over near them."""
+    from sensor_msgs.msg import Image
+
+    stamp = 3 * 1_000_000_000
+    got: list = []
+
+    def body(h: Harness) -> None:
+        h.node.create_subscription(Image, f"{NS}/pose_node/overlay", got.append, 5)
+        h.spin_until(lambda: min(h.node.count_publishers(f"{NS}/pose_node/overlay"),
+                                 h.node.count_subscribers(f"{NS}/detections")) > 0)
+        h.spin_until(lambda: False, timeout=0.5)  # the node learns of the new subscription
+        h.send(0, stamp)
+        assert h.spin_until(lambda: bool(got) and bool(h.outputs_at(stamp)))
+
+    _run(checkpoint, synthetic_root, tmp_path, True, body)
+    overlay = got[-1]
+    assert overlay.header.stamp.sec * 1_000_000_000 + overlay.header.stamp.nanosec == stamp
+    assert overlay.header.frame_id == "camera_optical" and overlay.encoding == "rgb8"
+    classes = load_classes(synthetic_root)
+    frame = load_frame(synthetic_root, list_frames(synthetic_root, "0000")[0], classes)
+    assert (overlay.height, overlay.width) == frame.rgb.shape[:2]
+    pixels = np.frombuffer(bytes(overlay.data), dtype=np.uint8).reshape(frame.rgb.shape)
+    changed = np.any(pixels != frame.rgb, axis=2)
+    assert changed.any()  # something was drawn
+    x1, y1 = frame.boxes[:, :2].min(axis=0) - 60  # and only around the objects' boxes
+    x2, y2 = frame.boxes[:, 2:].max(axis=0) + 60
+    rows, cols = np.nonzero(changed)
+    assert rows.min() >= y1 and rows.max() <= y2 and cols.min() >= x1 and cols.max() <= x2
