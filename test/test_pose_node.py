@@ -147,15 +147,16 @@ class Harness:
         rclpy.shutdown(context=self.context)
 
 
-def _start_node(checkpoint: Path, log: Path, *params: str, default_backend: bool = False) -> subprocess.Popen:
-    """The node in its own process; on torch (the reference the tests compare with) unless
-    ``params`` name a backend or ``default_backend`` leaves the node's own default."""
+def _start_node(checkpoint: Path, log: Path, *params: str, default_backend: bool = False,
+                namespace: str = NS) -> subprocess.Popen:
+    """The node in its own process under ``namespace``; on torch (the reference the tests compare
+    with) unless ``params`` name a backend or ``default_backend`` leaves the node's own default."""
     if not default_backend and not any(p.startswith("backend:=") for p in params):
         params = (*params, "-p", "backend:=torch")
     env = {**large_image_environment(), "ROS_DOMAIN_ID": str(DOMAIN), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "VIDEOPOSE_CACHE": str(checkpoint.parent / "cache"),
            "PYTHONUNBUFFERED": "1"}
-    command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args", "-r", f"__ns:={NS}",
+    command = [sys.executable, "-m", "videopose_ros.pose_node", "--ros-args", "-r", f"__ns:={namespace}",
                "-p", f"checkpoint:={checkpoint}", "-p", "input_qos:=reliable", *params]
     return subprocess.Popen(command, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT)
 
@@ -446,3 +447,53 @@ def test_the_overlay_is_the_image_with_the_poses_drawn(checkpoint: Path, synthet
     x2, y2 = frame.boxes[:, 2:].max(axis=0) + 60
     rows, cols = np.nonzero(changed)
     assert rows.min() >= y1 and rows.max() <= y2 and cols.min() >= x1 and cols.max() <= x2
+
+
+@pytest.mark.slow
+def test_two_cameras_are_two_nodes_each_on_its_own_remapped_inputs(checkpoint: Path, synthetic_root: Path,
+                                                                   tmp_path: Path) -> None:
+    """A second node under /cam2 whose inputs are remapped to a camera driver's names: each node
+    answers its own camera's frame, on its own ~/detections, and not the other's."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import CameraInfo, Image
+    from vision_msgs.msg import Detection2DArray, Detection3DArray, LabelInfo
+
+    driver = "/driver2/color"
+    remaps = [f"{name}:={driver}/{topic}" for name, topic in (
+        ("image", "image_raw"), ("camera_info", "camera_info"), ("odom", "odom"), ("detections", "detections"))]
+    log2 = tmp_path / "node2.log"
+    second = _start_node(checkpoint, log2, "-p", "use_detections:=true",
+                         *[arg for remap in remaps for arg in ("-r", remap)], namespace="/cam2")
+    first_stamp, second_stamp = 4 * 1_000_000_000, 5 * 1_000_000_000
+    second_outputs: list = []
+
+    def body(h: Harness) -> None:
+        from nav_msgs.msg import Odometry
+
+        reliable = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        ready: list = []
+        h.node.create_subscription(LabelInfo, "/cam2/pose_node/label_info", ready.append, latched)
+        h.node.create_subscription(Detection3DArray, "/cam2/pose_node/detections", second_outputs.append, 50)
+        assert h.spin_until(lambda: bool(ready), timeout=STARTUP_S), log2.read_text()
+        own = (h.pub_image, h.pub_info, h.pub_odom, h.pub_det)
+        driver_publishers = tuple(h.node.create_publisher(cls, f"{driver}/{topic}", reliable) for cls, topic in (
+            (Image, "image_raw"), (CameraInfo, "camera_info"), (Odometry, "odom"), (Detection2DArray, "detections")))
+        h.spin_until(lambda: min(h.node.count_subscribers(f"{driver}/detections"),
+                                 h.node.count_subscribers(f"{NS}/detections")) > 0)
+        h.send(0, first_stamp)
+        h.pub_image, h.pub_info, h.pub_odom, h.pub_det = driver_publishers
+        h.send(1, second_stamp)
+        h.pub_image, h.pub_info, h.pub_odom, h.pub_det = own
+        assert h.spin_until(lambda: bool(h.outputs_at(first_stamp)) and bool(second_outputs))
+        h.spin_until(lambda: False, timeout=0.5)  # time for a wrong answer to arrive too
+        assert not h.outputs_at(second_stamp)  # the first camera's node did not take the second's frame
+
+    try:
+        _run(checkpoint, synthetic_root, tmp_path, True, body)
+        assert [m.header.stamp.sec for m in second_outputs] == [5]  # the second camera's frame only
+    finally:
+        second.terminate()
+        second.wait(timeout=20)
+    assert second.returncode in (0, -15), log2.read_text()
