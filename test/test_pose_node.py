@@ -497,3 +497,28 @@ def test_two_cameras_are_two_nodes_each_on_its_own_remapped_inputs(checkpoint: P
         second.terminate()
         second.wait(timeout=20)
     assert second.returncode in (0, -15), log2.read_text()
+
+
+@pytest.mark.slow
+def test_parameters_choose_what_is_published(checkpoint: Path, synthetic_root: Path, tmp_path: Path) -> None:
+    """``classes`` keeps only the named ones, ``per_class_topics`` and ``publish_tf`` off leave those
+    topics unadvertised, and the default input QoS (sensor data, best effort) takes the frames."""
+    classes = load_classes(synthetic_root)
+    frame = load_frame(synthetic_root, list_frames(synthetic_root, "0000")[0], classes)
+    present = [classes[c - 1] for c in frame.class_ids]
+    assert len(present) >= 2  # so that keeping one leaves others out
+    keep = present[0]
+    stamp = 6 * 1_000_000_000
+    names: list[set[str]] = []
+
+    def body(h: Harness) -> None:
+        h.spin_until(lambda: h.node.count_subscribers(f"{NS}/detections") > 0)
+        h.send(0, stamp)
+        assert h.spin_until(lambda: bool(h.outputs_at(stamp)))
+        names.append({d.results[0].hypothesis.class_id for d in h.outputs_at(stamp)[0].detections})
+        assert h.node.count_publishers("/tf") == 0
+        assert h.node.count_publishers(f"{NS}/pose_node/pose_{keep}") == 0  # the harness subscribes to it
+
+    _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", f"classes:=[{keep}]", "-p", "per_class_topics:=false",
+         "-p", "publish_tf:=false", "-p", "input_qos:=sensor_data")
+    assert names == [{keep}]
