@@ -1,5 +1,5 @@
-"""The bag player and live replay over DDS: recorded timing, /clock, and a live table that agrees
-with the offline replay of the same bag."""
+"""The bag player and live replay over DDS: recorded timing, /clock, looping over chosen topics,
+and a live table that agrees with the offline replay of the same bag."""
 
 from __future__ import annotations
 
@@ -83,6 +83,50 @@ def test_player_keeps_the_recorded_timing_and_publishes_clock(bag: Path, domain:
     gaps = np.diff([t for t, _ in arrivals])
     np.testing.assert_allclose(gaps, (1 / 30) / 0.5, atol=0.03)  # recorded 30 Hz, played at half speed
     assert set(clocks) == {f.stamp_ns for f in frames}
+
+
+def test_player_loops_the_chosen_topics_until_stopped_and_names_missing_ones(bag: Path, domain: None) -> None:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import CameraInfo, Image
+
+    from bags.reader import BagError
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    frames = list(read_frames(bag))
+    try:
+        listener = rclpy.create_node("loop_listener", context=context)
+        images: list[int] = []
+        infos: list[int] = []
+        stop = threading.Event()
+
+        def on_image(m: Image) -> None:
+            images.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+            if len(images) >= 2 * len(frames) + 1:  # two passes and the start of a third
+                stop.set()
+
+        listener.create_subscription(Image, topics.COLOR, on_image, 50)
+        listener.create_subscription(CameraInfo, topics.CAMERA_INFO, lambda m: infos.append(1), 50)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(listener)
+        player = rclpy.create_node("loop_player", context=context)
+        sent: list[int] = []
+        playing = threading.Thread(target=lambda: sent.append(
+            play(bag, player, rate=4.0, loop=True, topics=[topics.COLOR], stop=stop, wait_for=[topics.COLOR])))
+        playing.start()
+        deadline = time.monotonic() + 30
+        while playing.is_alive() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        stop.set()
+        playing.join(timeout=5)
+        with pytest.raises(BagError, match=r"no topics \['/nothing/here'\]"):
+            play(bag, player, topics=["/nothing/here"])
+    finally:
+        rclpy.shutdown(context=context)
+    stamps = [f.stamp_ns for f in frames]
+    assert images[:2 * len(frames) + 1] == stamps + stamps + stamps[:1]  # in order, pass after pass
+    assert not infos and sent and sent[0] >= 2 * len(frames) + 1  # only the chosen topic, until stopped
 
 
 def _tiny_checkpoint(root: Path, path: Path) -> Path:
