@@ -206,5 +206,19 @@ def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path,
     recording = write_recording(tmp_path / "run.mcap", run)
     with AnyReader([recording], default_typestore=bag_typestore()) as reader:
         recorded = {c.topic for c in reader.connections}
-    assert {topics.COLOR, "/pose_node/detections", "/tf"} <= recorded
+    assert {topics.COLOR, "/pose_node/detections", "/pose_node/markers", "/tf"} <= recorded
     assert os.path.getsize(next(recording.glob("*.mcap"))) > 10_000
+    # what Foxglove reads: the schemas in the file decode every message (mcap's own ROS 2 decoder)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    decoded: dict[str, list] = {}
+    with next(recording.glob("*.mcap")).open("rb") as handle:
+        for schema, channel, _, message in make_reader(handle, decoder_factories=[DecoderFactory()]
+                                                       ).iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append((schema.name, message))
+    assert {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in decoded["/pose_node/detections"]} == set(
+        run.outputs)
+    assert {name for name, _ in decoded["/pose_node/markers"]} == {"visualization_msgs/msg/MarkerArray"}
+    assert any(m.markers for _, m in decoded["/pose_node/markers"]) and any(m.transforms for _, m in decoded["/tf"])
+    assert len(decoded[topics.COLOR]) == len(list(read_frames(bag)))
