@@ -113,7 +113,7 @@ def test_player_loops_the_chosen_topics_until_stopped_and_names_missing_ones(bag
         player = rclpy.create_node("loop_player", context=context)
         sent: list[int] = []
         playing = threading.Thread(target=lambda: sent.append(
-            play(bag, player, rate=4.0, loop=True, topics=[topics.COLOR], stop=stop, wait_for=[topics.COLOR])))
+            play(bag, player, rate=1.0, loop=True, topics=[topics.COLOR], stop=stop, wait_for=[topics.COLOR])))
         playing.start()
         deadline = time.monotonic() + 30
         while playing.is_alive() and time.monotonic() < deadline:
