@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
+from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame
 from videopose_ros.dds import large_image_environment
 from videopose_ros.engine import EngineFrame, ExternalBox, PoseEstimator
 from videopose_ros.model import ModelConfig, VideoPose
@@ -25,6 +25,24 @@ TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels
                    memory_channels=8, fused_channels=16, head_width=32)
 NS = "/cam1"
 STARTUP_S = 180.0  # the longest wait for the node to announce itself
+
+
+def _sent_boxes(frame: Frame) -> np.ndarray:
+    """The detections the harness sends for a frame: its ground-truth boxes to pixel edges."""
+    return frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])
+
+
+def _translations(detections: object) -> dict[str, np.ndarray]:
+    """Class name -> position of each object in a received Detection3DArray."""
+    return {d.results[0].hypothesis.class_id: np.array([getattr(d.results[0].pose.pose.position, a) for a in "xyz"])
+            for d in detections.detections}
+
+
+def _engine_translations(engine: PoseEstimator, frame: Frame, classes: list[str], stamp: int) -> dict[str, np.ndarray]:
+    """What the engine gives offline for a frame with the boxes the harness sends."""
+    boxes = [ExternalBox(classes[c - 1], b) for c, b in zip(frame.class_ids, _sent_boxes(frame), strict=True)]
+    return {p.class_name: p.translation
+            for p in engine.step(EngineFrame(frame.rgb, frame.K, stamp / 1e9, frame.camera_pose, boxes))}
 
 
 class Harness:
@@ -115,7 +133,7 @@ class Harness:
             self.pub_odom.publish(message)
         if self.use_detections:
             names = [self.classes[c - 1] for c in frame.class_ids]
-            boxes = frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])
+            boxes = _sent_boxes(frame)
             if extra_class:
                 names.append(extra_class)
                 boxes = np.vstack([boxes, [[5.0, 5.0, 40.0, 40.0]]])
@@ -295,9 +313,7 @@ def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, s
         for i, stamp in enumerate(stamps):
             h.send(i, stamp, partners_after_s=0.2)
             assert h.spin_until(lambda s=stamp: bool(h.outputs_at(s)))
-            detections = h.outputs_at(stamp)[0].detections
-            received[stamp] = {d.results[0].hypothesis.class_id: np.array(
-                [getattr(d.results[0].pose.pose.position, a) for a in "xyz"]) for d in detections}
+            received[stamp] = _translations(h.outputs_at(stamp)[0])
         assert h.spin_until(lambda: h.diagnostics().get("processed") == "3", timeout=5)
         early_ms.append(float(h.diagnostics()["stage_early_ms"]))
 
@@ -307,11 +323,7 @@ def test_node_on_openvino_publishes_the_poses_of_eager_torch(checkpoint: Path, s
     frames = [load_frame(synthetic_root, f, classes) for f in list_frames(synthetic_root, "0000")]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend="torch")
     for i, stamp in enumerate(stamps):
-        frame = frames[i]
-        boxes = [ExternalBox(classes[c - 1], b + np.array([-0.5, -0.5, 0.5, 0.5]))
-                 for c, b in zip(frame.class_ids, frame.boxes, strict=True)]
-        expected = {p.class_name: p.translation for p in engine.step(EngineFrame(frame.rgb, frame.K, stamp / 1e9,
-                                                                                 frame.camera_pose, boxes))}
+        expected = _engine_translations(engine, frames[i], classes, stamp)
         assert received[stamp].keys() == expected.keys()
         for name, translation in expected.items():
             np.testing.assert_allclose(received[stamp][name], translation, atol=1e-4)
@@ -331,19 +343,14 @@ def test_by_default_the_node_runs_the_backend_measured_fastest_on_this_cpu(check
         h.spin_until(lambda: h.node.count_subscribers(f"{NS}/detections") > 0)
         h.send(0, stamp)
         assert h.spin_until(lambda: bool(h.outputs_at(stamp)))
-        received.update({d.results[0].hypothesis.class_id: np.array(
-            [getattr(d.results[0].pose.pose.position, a) for a in "xyz"]) for d in h.outputs_at(stamp)[0].detections})
+        received.update(_translations(h.outputs_at(stamp)[0]))
 
     log = _run(checkpoint, synthetic_root, tmp_path, True, body, default_backend=True)
     assert ("with openvino in bfloat16 (the CPU has bf16 hardware" if bf16 else
             "with onnxruntime in float32 (the CPU has no bf16 hardware") in log
     classes = load_classes(synthetic_root)
     frame = load_frame(synthetic_root, list_frames(synthetic_root, "0000")[0], classes)
-    boxes = [ExternalBox(classes[c - 1], b + np.array([-0.5, -0.5, 0.5, 0.5]))
-             for c, b in zip(frame.class_ids, frame.boxes, strict=True)]
-    engine = PoseEstimator.from_checkpoint(checkpoint, backend="torch")
-    expected = {p.class_name: p.translation for p in engine.step(EngineFrame(frame.rgb, frame.K, stamp / 1e9,
-                                                                             frame.camera_pose, boxes))}
+    expected = _engine_translations(PoseEstimator.from_checkpoint(checkpoint, backend="torch"), frame, classes, stamp)
     assert received.keys() == expected.keys()
     for name, translation in expected.items():  # bf16 keeps about 3 significant digits
         np.testing.assert_allclose(received[name], translation, atol=2e-2 if bf16 else 1e-4)
