@@ -33,10 +33,13 @@ def _clip(B: int = 2, T: int = 4, N: int = 3, seed: int = 0):
     return frames, K, poses, boxes, class_ids
 
 
-@pytest.mark.parametrize("temporal", ["rnn", "convgru", "none"])
-def test_clip_forward_equals_streaming_steps(temporal: str) -> None:
+@pytest.mark.parametrize(("temporal", "object_crop"), [("rnn", 0), ("convgru", 0), ("none", 0), ("rnn", 56),
+                                                       ("none", 56)])
+def test_clip_forward_equals_streaming_steps(temporal: str, object_crop: int) -> None:
     torch.manual_seed(0)
-    model = VideoPose(dataclasses.replace(TINY, temporal=temporal)).eval()
+    model = VideoPose(dataclasses.replace(TINY, temporal=temporal, object_crop=object_crop,
+                                          object_channels=16, rotation_form="6d" if object_crop else "quaternion"))
+    model.eval()
     frames, K, poses, boxes, class_ids = _clip()
     B, T, N = boxes.shape[:3]
     with torch.no_grad():
@@ -184,3 +187,59 @@ def test_batchnorm_folded_into_the_convolutions_gives_the_same_features() -> Non
     assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
     for a, b in zip(before, after, strict=True):
         torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+
+
+def test_object_branch_crops_the_square_around_each_box_from_the_image() -> None:
+    """The crop of a box is the image resampled on the square grid around it (longer side x 1.2):
+    checked against a direct bilinear read of a linear-ramp image, where bilinear sampling is exact."""
+    model = VideoPose(dataclasses.replace(TINY, object_crop=56, object_channels=16))
+    yy, xx = torch.meshgrid(torch.arange(96.0), torch.arange(128.0), indexing="ij")
+    image = torch.stack([xx / 128, yy / 96, (xx + yy) / 224])[None]
+    box = torch.tensor([[30.0, 20.0, 70.0, 40.0]])  # 40 x 20: the square is 48 x 48 around (50, 30)
+    crops = model.object_branch.crops(image, box, torch.zeros(1, dtype=torch.long))
+    side = 48.0
+    centres = 50.0 - side / 2 + (torch.arange(56.0) + 0.5) * side / 56  # pixel coordinates of the samples
+    expected_x = (centres - 0.0)[None, :].expand(56, 56) / 128
+    expected_y = (30.0 - side / 2 + (torch.arange(56.0) + 0.5) * side / 56)[:, None].expand(56, 56) / 96
+    torch.testing.assert_close(crops[0, 0], expected_x, atol=1e-5, rtol=0)
+    torch.testing.assert_close(crops[0, 1], expected_y, atol=1e-5, rtol=0)
+
+
+def test_object_crop_must_match_the_roi_grid() -> None:
+    with pytest.raises(ValueError, match="object_crop must be 0 or 8 x roi_size = 56"):
+        dataclasses.replace(TINY, object_crop=64)
+
+
+def test_6d_rotation_gives_the_rotation_of_its_two_columns() -> None:
+    """Gram-Schmidt of two columns of a known rotation, scaled and skewed, returns that rotation."""
+    from videopose_ros.geometry import quat_to_matrix
+    from videopose_ros.model.heads import rotation_from_6d
+
+    g = torch.Generator().manual_seed(3)
+    q = torch.nn.functional.normalize(torch.randn(8, 4, generator=g, dtype=torch.float64), dim=-1)
+    R = quat_to_matrix(q)
+    a = R[..., 0] * 2.5
+    b = R[..., 1] * 0.7 + 0.3 * R[..., 0]  # a component along the first column is removed
+    got = rotation_from_6d(torch.cat([a, b], dim=-1))
+    torch.testing.assert_close(got, R, atol=1e-10, rtol=0)
+    assert torch.allclose(torch.linalg.det(got), torch.ones(8, dtype=torch.float64))
+
+
+def test_the_object_branch_stage_sees_only_the_branch() -> None:
+    """With the dense-feature weights zeroed, the object-branch stage (true depth, no encoder) and a
+    full forward give the same poses, whatever the encoder computes: the joint stage starts from
+    exactly the model the branch stage trained. Only the first frame is compared: later ones warp
+    the memory with the true depth in the one and the decoder's depth in the other."""
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY, object_crop=56, object_channels=16, rotation_form="6d")).eval()
+    with torch.no_grad():
+        for weight in model.dense_input_weights():
+            weight.zero_()
+    frames, K, poses, boxes, class_ids = _clip()
+    depth = torch.full((2, 4, 96, 128), 0.8)
+    with torch.no_grad():
+        staged = model.forward_clip(frames, K, poses, boxes, class_ids, depth)
+        full = model.forward_clip(frames, K, poses, boxes, class_ids)
+    assert staged.depth is None and staged.label_logits is None
+    torch.testing.assert_close(staged.quaternion[:, 0], full.quaternion[:, 0], atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(staged.translation[:, 0], full.translation[:, 0], atol=1e-5, rtol=1e-5)

@@ -77,3 +77,56 @@ def test_frozen_encoder_parameters_are_left_out_of_the_optimiser() -> None:
     optimised = {id(p) for g in make_optimizer(model).param_groups for p in g["params"]}
     assert not any(id(p) in optimised for p in model.encoder.parameters())
     assert all(id(p) in optimised for p in model.heads.parameters())
+
+
+def _rotation_errors_degrees(q_est: torch.Tensor, q_gt: torch.Tensor) -> torch.Tensor:
+    """Angles (degrees) of the rotations between unit quaternions, sign-free."""
+    dot = (torch.nn.functional.normalize(q_est, dim=-1) * q_gt).sum(-1).abs().clamp(max=1.0)
+    return torch.rad2deg(2 * torch.acos(dot))
+
+
+@pytest.mark.slow
+def test_object_branch_model_learns_rotation_and_depth_of_one_scene(tmp_path) -> None:
+    """The rotation and depth paths can learn: the CPU model's object branch, 6D rotation and
+    disentangled loss fit one short scene (its asymmetric objects' rotations under 10 degrees and
+    every Tz under 1 cm, medians over its frames) within a fixed number of steps. A broken rotation
+    or depth path fails here instead of after hours of training."""
+    from dataclasses import replace
+
+    from videopose_ros.losses import LossWeights
+    from videopose_ros.metrics import SYMMETRIC_CLASSES
+    from videopose_ros.model import CPU
+    from videopose_ros.size_prior import apparent_sizes, set_box_scale_prior
+
+    generate_dataset(tmp_path, SynthConfig(sequences=1, frames=12, seed=5, width=320, height=240), progress=False,
+                     workers=1)
+    data = YCBVideoClips(tmp_path, "train", ClipConfig(clip_length=3, max_step=1, augment=False, max_objects=8))
+    batch = default_collate([data[i] for i in range(len(data))])
+    points = class_points(tmp_path, data.classes, 200)
+    symmetric = symmetric_mask(data.classes)
+    torch.manual_seed(0)
+    model = VideoPose(replace(CPU, object_crop=56, rotation_form="6d"))
+    set_box_scale_prior(model, apparent_sizes(tmp_path, "train", data.classes))
+    with torch.no_grad():
+        for weight in model.dense_input_weights():
+            weight.zero_()
+    weights = LossWeights(pose=0.0, reg=0.0, inner_prod=0.0, rotation_points=1.0, log_tz=0.2, center=0.1)
+    optimizer = make_optimizer(model, lr=1e-3)
+    for _ in range(300):
+        loss = clip_loss(model, batch, points, symmetric, dense=False).total(weights)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    model.eval()
+    with torch.no_grad():
+        out = model(batch["frames"], batch["K"].float(), batch["camera_poses"].float(), batch["boxes"].float(),
+                    batch["class_ids"], batch["depth"])
+    B, T, N = batch["boxes"].shape[:3]
+    valid = batch["valid"][:, None, :].expand(B, T, N)
+    names = [data.classes[i - 1] for i in batch["class_ids"][:, None, :].expand(B, T, N)[valid].tolist()]
+    asymmetric = torch.tensor([name not in SYMMETRIC_CLASSES for name in names])
+    rotation = _rotation_errors_degrees(out.quaternion[valid], batch["quaternions"].float()[valid])
+    tz = (out.translation[valid][:, 2] - batch["poses"][..., 2, 3].float()[valid]).abs()
+    assert asymmetric.sum() >= 10
+    assert rotation[asymmetric].median() < 10.0, rotation[asymmetric].median()
+    assert tz.median() < 0.01, tz.median()

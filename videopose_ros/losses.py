@@ -11,6 +11,15 @@ plus an optional translation term.
 - L_translation (not in the paper; weight 0 by default): mean L1 distance (m) of the translation,
   which trains Tz and the centre offset directly instead of only through L_pose, where a wrong
   rotation of an off-centre model also pulls the translation (config ``loss.translation``).
+
+Three disentangled terms (not in the paper; weight 0 by default) let rotation and translation
+learn without the larger of them swamping the other in the shared layers (measured:
+``../shared/notes/training-on-cpu.md``):
+- L_rotation_points: mean distance (m, not squared) of model points under the estimated and the
+  true rotation alone, closest-point for symmetric classes;
+- L_log_tz: mean |log(Tz~ / Tz)|, scale-free depth;
+- L_center: mean L1 distance of the predicted centre pixel from the projected true centre, in
+  units of the box's longer side.
 """
 
 from __future__ import annotations
@@ -76,6 +85,31 @@ def inner_product_loss(q_est: torch.Tensor, q_gt: torch.Tensor) -> torch.Tensor:
     return _mean(1.0 - (unit * q_gt).sum(-1).abs())
 
 
+def rotation_points_loss(q_est: torch.Tensor, q_gt: torch.Tensor, points: torch.Tensor,
+                         symmetric: torch.Tensor) -> torch.Tensor:
+    """Mean over objects of the mean distance (m) of model points (R, M, 3) under the estimated and
+    the true rotation, translation left out; nearest-point distance for ``symmetric`` (R,) rows."""
+    est = points @ quat_to_matrix(q_est).transpose(-1, -2)
+    gt = points @ quat_to_matrix(q_gt).transpose(-1, -2)
+    matched = (est - gt).norm(dim=-1).mean(-1)
+    if symmetric.any():
+        sym = symmetric.bool()
+        closest = torch.cdist(gt[sym], est[sym]).min(dim=-1).values.mean(-1)
+        matched = matched.masked_scatter(sym, closest)
+    return _mean(matched)
+
+
+def log_tz_loss(tz_est: torch.Tensor, tz_gt: torch.Tensor) -> torch.Tensor:
+    """Mean |log(Tz~ / Tz)| over objects (true depths at or below 1 mm are left out)."""
+    valid = tz_gt > 1e-3
+    return _mean((torch.log(tz_est[valid].clamp(min=1e-4)) - torch.log(tz_gt[valid])).abs())
+
+
+def center_loss(center_est: torch.Tensor, center_gt: torch.Tensor, box_side: torch.Tensor) -> torch.Tensor:
+    """Mean L1 pixel distance of centres (R, 2), in units of each box's side (R,)."""
+    return _mean((center_est - center_gt).abs().sum(-1) / box_side.clamp(min=1.0))
+
+
 def translation_loss(t_est: torch.Tensor, t_gt: torch.Tensor) -> torch.Tensor:
     """Mean over objects of the L1 distance of the translations (m)."""
     return _mean((t_est - t_gt).abs().sum(-1))
@@ -89,6 +123,9 @@ class LossWeights:
     reg: float = 1.0
     inner_prod: float = 1.0
     translation: float = 0.0  # the paper's loss has no such term
+    rotation_points: float = 0.0  # nor these three
+    log_tz: float = 0.0
+    center: float = 0.0
 
 
 @dataclass
@@ -99,6 +136,9 @@ class LossTerms:
     reg: torch.Tensor
     inner_prod: torch.Tensor
     translation: torch.Tensor
+    rotation_points: torch.Tensor
+    log_tz: torch.Tensor
+    center: torch.Tensor
 
     def total(self, weights: LossWeights = LossWeights()) -> torch.Tensor:
         return sum(getattr(weights, f.name) * getattr(self, f.name) for f in fields(self))  # type: ignore[return-value]
@@ -108,9 +148,9 @@ class LossTerms:
 
 
 def videopose_loss(
-    depth_pred: torch.Tensor,
+    depth_pred: torch.Tensor | None,
     depth_gt: torch.Tensor,
-    label_logits: torch.Tensor,
+    label_logits: torch.Tensor | None,
     label_gt: torch.Tensor,
     q_est: torch.Tensor,
     t_est: torch.Tensor,
@@ -118,13 +158,21 @@ def videopose_loss(
     t_gt: torch.Tensor,
     points: torch.Tensor,
     symmetric: torch.Tensor,
+    center_est: torch.Tensor,
+    center_gt: torch.Tensor,
+    box_side: torch.Tensor,
 ) -> LossTerms:
-    """All five terms; pose arguments are flat over the valid objects (R, ...)."""
+    """All terms; pose arguments are flat over the valid objects (R, ...). ``depth_pred`` or
+    ``label_logits`` None (training the object branch alone): that term is 0."""
+    zero = q_est.sum() * 0.0
     return LossTerms(
-        depth=depth_loss(depth_pred, depth_gt),
-        label=label_loss(label_logits, label_gt),
+        depth=zero if depth_pred is None else depth_loss(depth_pred, depth_gt),
+        label=zero if label_logits is None else label_loss(label_logits, label_gt),
         pose=pose_loss(q_est, t_est, q_gt, t_gt, points, symmetric),
         reg=quaternion_norm_loss(q_est),
         inner_prod=inner_product_loss(q_est, q_gt),
         translation=translation_loss(t_est, t_gt),
+        rotation_points=rotation_points_loss(q_est, q_gt, points, symmetric),
+        log_tz=log_tz_loss(t_est[:, 2], t_gt[:, 2]),
+        center=center_loss(center_est, center_gt, box_side),
     )

@@ -4,15 +4,18 @@ and model points per class for the pose loss."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from videopose_ros.data.ycb_video import load_model_points
+from videopose_ros.geometry import project
 from videopose_ros.losses import LossTerms, videopose_loss
 from videopose_ros.metrics import SYMMETRIC_CLASSES
 from videopose_ros.model import VideoPose
+from videopose_ros.model.videopose import ClipOutput
 
 LEARNING_RATE = 5e-4
 WEIGHT_DECAY = 1e-5
@@ -40,29 +43,47 @@ def clip_loss(
     batch: dict[str, torch.Tensor],
     points: torch.Tensor,
     symmetric: torch.Tensor,
+    dense: bool = True,
+    bf16: bool = False,
 ) -> LossTerms:
-    """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the five loss terms
-    over all frames and all valid objects."""
+    """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the loss terms over
+    all frames and all valid objects. ``dense=False``: the object-branch stage (no encoder or
+    decoders; the memory is warped with the true depth; no depth or label loss). ``bf16``: the
+    forward pass under bfloat16 autocast (float32 weights, optimiser and loss)."""
     frames = batch["frames"]
     dtype = frames.dtype
-    out = model(
-        frames, batch["K"].to(dtype), batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"]
-    )
+    K = batch["K"].to(dtype)
+    extra = () if dense else (batch["depth"].to(dtype),)
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        out = model(frames, K, batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"], *extra)
+    if bf16:
+        out = ClipOutput(*(None if x is None else x.float() for x in astuple_shallow(out)))
     B, T, N = batch["boxes"].shape[:3]
     valid = batch["valid"][:, None, :].expand(B, T, N)
     ids = batch["class_ids"][:, None, :].expand(B, T, N)[valid] - 1
+    t_gt = batch["poses"][..., :3, 3].to(dtype)[valid]
+    boxes = batch["boxes"].to(dtype)[valid]
+    center_gt = project(t_gt[:, None, :], K[:, None, None].expand(B, T, N, 3, 3)[valid])[:, 0]
     return videopose_loss(
-        depth_pred=out.depth.flatten(0, 1),
+        depth_pred=None if out.depth is None else out.depth.flatten(0, 1),
         depth_gt=batch["depth"].flatten(0, 1),
-        label_logits=out.label_logits.flatten(0, 1),
+        label_logits=None if out.label_logits is None else out.label_logits.flatten(0, 1),
         label_gt=batch["label"].flatten(0, 1),
         q_est=out.quaternion[valid],
         t_est=out.translation[valid],
         q_gt=batch["quaternions"].to(dtype)[valid],
-        t_gt=batch["poses"][..., :3, 3].to(dtype)[valid],
+        t_gt=t_gt,
         points=points[ids],
         symmetric=symmetric[ids],
+        center_est=out.center[valid],
+        center_gt=center_gt,
+        box_side=(boxes[:, 2:] - boxes[:, :2]).amax(dim=-1),
     )
+
+
+def astuple_shallow(out: ClipOutput) -> tuple[torch.Tensor | None, ...]:
+    """The fields of ``out`` in order, without the deep copy of ``dataclasses.astuple``."""
+    return tuple(getattr(out, f.name) for f in fields(out))
 
 
 def make_optimizer(

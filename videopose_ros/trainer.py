@@ -201,6 +201,10 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
         warm_start(model, sched.init_from, classes)
     if state is None and sched.size_prior:
         set_box_scale_prior(model, apparent_sizes(config.data.root, config.data.split, classes))
+    if state is None and not sched.dense:
+        with torch.no_grad():  # the dense features read zeros in this stage; a joint stage starts at 0
+            for weight in model.dense_input_weights():
+                weight.zero_()
     if state is not None:
         if list(state["classes"]) != classes:
             raise CheckpointError(f"{resume}: trained for other classes than {config.data.root}")
@@ -259,7 +263,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
             tick = time.perf_counter()
             for batch in loader:
                 batch = {k: v.to(device) for k, v in batch.items()}
-                terms = clip_loss(trained, batch, points, symmetric)
+                terms = clip_loss(trained, batch, points, symmetric, dense=sched.dense, bf16=sched.bf16)
                 loss = terms.total(config.loss)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()

@@ -11,6 +11,7 @@ import yaml
 TemporalKind = Literal["none", "rnn", "convgru"]
 RotationKind = Literal["egocentric", "allocentric"]
 TzKind = Literal["absolute", "roi_depth", "box_scale"]
+RotationForm = Literal["quaternion", "6d"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,9 @@ class ModelConfig:
     freeze_encoder: bool = False
     rotation: RotationKind = "egocentric"  # the paper's; "allocentric": relative to the viewing ray
     tz: TzKind = "absolute"  # the paper's; "roi_depth": from the depth decoder; "box_scale": from the box size
+    rotation_form: RotationForm = "quaternion"  # the paper's; "6d": two matrix columns (Zhou et al. 2019)
+    object_crop: int = 0  # 0: the paper's ROI features; S > 0: also an S x S image crop per object (8 x roi_size)
+    object_channels: int = 128  # channels of the object branch's features
 
     def __post_init__(self) -> None:
         if self.temporal not in ("none", "rnn", "convgru"):
@@ -43,6 +47,10 @@ class ModelConfig:
             raise ValueError(f"rotation must be egocentric or allocentric, got {self.rotation!r}")
         if self.tz not in ("absolute", "roi_depth", "box_scale"):
             raise ValueError(f"tz must be absolute, roi_depth or box_scale, got {self.tz!r}")
+        if self.rotation_form not in ("quaternion", "6d"):
+            raise ValueError(f"rotation_form must be quaternion or 6d, got {self.rotation_form!r}")
+        if self.object_crop and self.object_crop != 8 * self.roi_size:
+            raise ValueError(f"object_crop must be 0 or 8 x roi_size = {8 * self.roi_size}, got {self.object_crop}")
         if self.input_height % 16 or self.input_width % 16:
             raise ValueError(f"input size must be a multiple of 16, got {self.input_width}x{self.input_height}")
         if not 0 < self.width <= 4:

@@ -4,7 +4,7 @@ Translation: a shared hidden layer, then separate last layers for (Δcx, Δcy) (
 (n outputs). Rotation: a hidden layer, then a quaternion per class (4n outputs). The outputs of
 each ROI's own class are selected. Δc is predicted in units of the box size.
 
-Two choices are configurable (``ModelConfig``), each with the paper's form as the default:
+Three choices are configurable (``ModelConfig``), each with the paper's form as the default:
 - ``rotation``: ``egocentric`` regresses the camera-frame quaternion (the paper); ``allocentric``
   regresses the rotation relative to the viewing ray through the predicted centre and converts
   it, so that the same crop appearance maps to the same output wherever the object lies in the
@@ -13,7 +13,9 @@ Two choices are configurable (``ModelConfig``), each with the paper's form as th
   Tz = d_roi · exp(raw), anchored at the depth decoder's estimate inside the ROI (the median of
   the central cells); ``box_scale`` gives Tz = exp(raw) · f · s0 / sqrt(w h), the pinhole relation
   between a known object's size and its box (scale-invariant depth, as CDPN and GDR-Net), so that
-  the class-specific head learns each object's apparent size instead of an absolute depth.
+  the class-specific head learns each object's apparent size instead of an absolute depth;
+- ``rotation_form``: ``quaternion`` (the paper) or ``6d``, two matrix columns made orthonormal,
+  returned as a unit quaternion so that everything downstream is unchanged.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from videopose_ros.geometry import quat_multiply, ray_rotation, translation_from_center
+from videopose_ros.geometry import matrix_to_quat, quat_multiply, ray_rotation, translation_from_center
 
 SOFTPLUS_ONE_METRE = 0.5413  # softplus(0.5413) = 1.0
 BOX_SCALE_SIZE = 0.1  # metres: the object size s0 that box_scale starts from
@@ -46,6 +48,15 @@ def _select(out: torch.Tensor, class_ids: torch.Tensor, size: int) -> torch.Tens
     return per_class[torch.arange(out.shape[0], device=out.device), class_ids.long() - 1]
 
 
+def rotation_from_6d(raw: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (R, 3, 3) from two predicted columns (R, 6) by Gram-Schmidt (Zhou et al.,
+    CVPR 2019): continuous, unlike quaternions, whose double cover makes a jump somewhere."""
+    a, b = raw[:, :3], raw[:, 3:]
+    x = F.normalize(a, dim=-1, eps=1e-6)
+    y = F.normalize(b - (x * b).sum(-1, keepdim=True) * x, dim=-1, eps=1e-6)
+    return torch.stack([x, y, torch.cross(x, y, dim=-1)], dim=-1)
+
+
 def roi_reference_depth(cell_depth: torch.Tensor) -> torch.Tensor:
     """Median predicted depth (R,) of the central cells of each ROI grid (R, P, P) (the middle
     third, at least one cell), where the object, not the background, is most likely."""
@@ -57,15 +68,16 @@ def roi_reference_depth(cell_depth: torch.Tensor) -> torch.Tensor:
 
 class PoseHeads(nn.Module):
     def __init__(self, in_features: int, width: int, num_classes: int, rotation: str = "egocentric",
-                 tz: str = "absolute") -> None:
+                 tz: str = "absolute", rotation_form: str = "quaternion") -> None:
         super().__init__()
         self.num_classes = num_classes
-        self.rotation, self.tz_mode = rotation, tz
+        self.rotation, self.tz_mode, self.rotation_form = rotation, tz, rotation_form
+        self.rotation_size = 6 if rotation_form == "6d" else 4
         self.trans_hidden = nn.Linear(in_features, width)
         self.trans_xy = nn.Linear(width, 2 * num_classes)
         self.trans_z = nn.Linear(width, num_classes)
         self.rot_hidden = nn.Linear(in_features, width)
-        self.rot_out = nn.Linear(width, 4 * num_classes)
+        self.rot_out = nn.Linear(width, self.rotation_size * num_classes)
         nn.init.zeros_(self.trans_xy.weight)
         nn.init.zeros_(self.trans_xy.bias)
         nn.init.normal_(self.trans_z.weight, std=1e-3)
@@ -73,7 +85,8 @@ class PoseHeads(nn.Module):
         nn.init.constant_(self.trans_z.bias, SOFTPLUS_ONE_METRE if tz == "absolute" else 0.0)
         nn.init.normal_(self.rot_out.weight, std=1e-3)
         with torch.no_grad():
-            self.rot_out.bias.copy_(torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(num_classes))
+            identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0] if rotation_form == "6d" else [1.0, 0.0, 0.0, 0.0]
+            self.rot_out.bias.copy_(torch.tensor(identity).repeat(num_classes))
 
     def forward(
         self,
@@ -100,7 +113,9 @@ class PoseHeads(nn.Module):
             if reference_depth is None:
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
             tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
-        quaternion = _select(self.rot_out(hidden_r), class_ids, 4)
+        quaternion = _select(self.rot_out(hidden_r), class_ids, self.rotation_size)
+        if self.rotation_form == "6d":
+            quaternion = matrix_to_quat(rotation_from_6d(quaternion))
         center = 0.5 * (boxes[:, :2] + boxes[:, 2:]) + offset * size
         if self.rotation == "allocentric":
             quaternion = quat_multiply(ray_rotation(center.detach(), K), quaternion)

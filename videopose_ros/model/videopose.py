@@ -15,11 +15,13 @@ from dataclasses import dataclass, fields
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from videopose_ros.model.config import ModelConfig
 from videopose_ros.model.decoders import DECODER_STRIDE, DepthDecoder, FeatureFusion, LabelDecoder, upsample_to
 from videopose_ros.model.encoder import VGG16Encoder
 from videopose_ros.model.heads import PoseHeads, PoseOutput, roi_reference_depth
+from videopose_ros.model.object_branch import ObjectBranch
 from videopose_ros.model.roi_align import roi_align
 from videopose_ros.model.temporal import TEMPORAL_BLOCKS
 from videopose_ros.model.warp import warp_memory
@@ -58,6 +60,7 @@ class FrameMaps:
     conv5: torch.Tensor  # (B, C5, H/16, W/16)
     depth_features: torch.Tensor  # (B, D, H/8, W/8) penultimate depth-decoder layer
     depth_coarse: torch.Tensor  # (B, 1, H/8, W/8)
+    image: torch.Tensor | None = None  # (B, 3, H, W) the input, which the object branch crops
 
 
 @dataclass
@@ -72,8 +75,8 @@ class ClipOutput:
     quaternion: torch.Tensor  # (B, T, N, 4)
     translation: torch.Tensor  # (B, T, N, 3)
     center: torch.Tensor  # (B, T, N, 2)
-    depth: torch.Tensor  # (B, T, 1, H, W)
-    label_logits: torch.Tensor  # (B, T, C + 1, H, W)
+    depth: torch.Tensor | None  # (B, T, 1, H, W); None in the object-branch stage
+    label_logits: torch.Tensor | None  # (B, T, C + 1, H, W); None in the object-branch stage
 
 
 def _shallow_fields(maps: FrameMaps) -> tuple[torch.Tensor, ...]:
@@ -82,8 +85,8 @@ def _shallow_fields(maps: FrameMaps) -> tuple[torch.Tensor, ...]:
 
 
 def _frame(x: torch.Tensor, B: int, T: int, t: int) -> torch.Tensor:
-    """Frame t of a (B*T, ...) tensor laid out clip by clip."""
-    return x.view(B, T, *x.shape[1:])[:, t]
+    """Frame t of a (B*T, ...) tensor laid out clip by clip (None stays None)."""
+    return None if x is None else x.view(B, T, *x.shape[1:])[:, t]
 
 
 class VideoPose(nn.Module):
@@ -96,9 +99,13 @@ class VideoPose(nn.Module):
         self.depth_decoder = DepthDecoder(config.embed_channels, config.decoder_channels)
         self.label_decoder = LabelDecoder(config.embed_channels, config.decoder_channels, config.num_classes)
         roi_channels = c5 + config.decoder_channels
+        self.object_branch = None
+        if config.object_crop:
+            self.object_branch = ObjectBranch(config.object_crop, config.object_channels)
+            roi_channels += config.object_channels
         self.temporal = TEMPORAL_BLOCKS[config.temporal](roi_channels, config.memory_channels, config.fused_channels)
         self.heads = PoseHeads(config.fused_channels * config.roi_size**2, config.head_width, config.num_classes,
-                               rotation=config.rotation, tz=config.tz)
+                                       rotation=config.rotation, tz=config.tz, rotation_form=config.rotation_form)
         self.set_encoder_frozen(config.freeze_encoder)
         #: Optional ``name -> context manager`` called around each stage (``videopose bench`` sets it).
         self.stage_timer: Callable[[str], AbstractContextManager[object]] | None = None
@@ -141,6 +148,7 @@ class VideoPose(nn.Module):
                 conv5=conv5,
                 depth_features=depth_features,
                 depth_coarse=depth_coarse,
+                image=images,
             )
 
     def pool(self, maps: FrameMaps, rois: Rois) -> tuple[torch.Tensor, torch.Tensor]:
@@ -152,7 +160,13 @@ class VideoPose(nn.Module):
         from_conv5 = roi_align(maps.conv5, edges, index, spatial_scale=1 / ENCODER_STRIDE, **args)
         from_depth = roi_align(maps.depth_features, edges, index, spatial_scale=1 / DECODER_STRIDE, **args)
         cell_depth = roi_align(maps.depth_coarse.detach(), edges, index, spatial_scale=1 / DECODER_STRIDE, **args)
-        return torch.cat([from_conv5, from_depth], dim=1), cell_depth[:, 0]
+        parts = [from_conv5, from_depth]
+        if self.object_branch is not None:
+            if maps.image is None:
+                raise ValueError("the object branch needs the input image in FrameMaps.image")
+            with self._stage("object_branch"):
+                parts.append(self.object_branch(maps.image, rois.boxes, index))
+        return torch.cat(parts, dim=1), cell_depth[:, 0]
 
     def temporal_step(
         self,
@@ -211,13 +225,21 @@ class VideoPose(nn.Module):
         camera_poses: torch.Tensor,
         boxes: torch.Tensor,
         class_ids: torch.Tensor,
+        depth: torch.Tensor | None = None,
     ) -> ClipOutput:
         """A clip: frames (B, T, 3, H, W), K (B, 3, 3), camera poses (B, T, 4, 4), boxes (B, T, N, 4)
         and class ids (B, N) of the N objects present in every frame. The encoder runs over all
-        B*T frames at once; the temporal recursion then runs frame by frame."""
+        B*T frames at once; the temporal recursion then runs frame by frame.
+
+        ``depth`` (B, T, H, W), metres, given: the object-branch stage of training. The encoder and
+        decoders are skipped, their ROI features read zeros and the memory is warped with this depth
+        (``dense_stage_maps``); ``depth`` and ``label_logits`` of the output are then None."""
         B, T = frames.shape[:2]
         N = class_ids.shape[1]
-        maps_all = self.encode(frames.flatten(0, 1))
+        if depth is None:
+            maps_all = self.encode(frames.flatten(0, 1))
+        else:
+            maps_all = self.dense_stage_maps(frames.flatten(0, 1), depth.flatten(0, 1))
         batch_index = torch.arange(B, device=frames.device).repeat_interleave(N)
         ids = class_ids.reshape(-1)
         state: TemporalState | None = None
@@ -227,10 +249,40 @@ class VideoPose(nn.Module):
             rois = Rois(boxes[:, t].reshape(-1, 4), batch_index, ids)
             pose, state = self.temporal_step(maps_t, rois, K, camera_poses[:, t], state)
             outputs.append(pose)
+        dense = depth is None
         return ClipOutput(
             quaternion=torch.stack([o.quaternion.view(B, N, 4) for o in outputs], dim=1),
             translation=torch.stack([o.translation.view(B, N, 3) for o in outputs], dim=1),
             center=torch.stack([o.center.view(B, N, 2) for o in outputs], dim=1),
-            depth=maps_all.depth.view(B, T, *maps_all.depth.shape[1:]),
-            label_logits=maps_all.label_logits.view(B, T, *maps_all.label_logits.shape[1:]),
+            depth=maps_all.depth.view(B, T, *maps_all.depth.shape[1:]) if dense else None,
+            label_logits=maps_all.label_logits.view(B, T, *maps_all.label_logits.shape[1:]) if dense else None,
         )
+
+    def dense_stage_maps(self, images: torch.Tensor, depth: torch.Tensor) -> FrameMaps:
+        """Stand-in maps for training the object branch on its own: zero conv5 and depth-decoder
+        features (so only the branch informs the heads) and the true depth, at stride 8, for the
+        memory warp. The dense maps are placeholders of size one."""
+        if self.object_branch is None:
+            raise ValueError("training without the dense stage needs the object branch (model.object_crop > 0)")
+        c5 = self.config.vgg_channels()[-1]
+        n, height, width = depth.shape
+        h8, w8 = height // DECODER_STRIDE, width // DECODER_STRIDE
+        coarse = F.interpolate(depth[:, None].to(images.dtype), size=(h8, w8), mode="nearest")
+        zeros = images.new_zeros((n, 1, 1, 1))
+        return FrameMaps(
+            depth=zeros, label_logits=zeros,
+            conv5=images.new_zeros((n, c5, height // ENCODER_STRIDE, width // ENCODER_STRIDE)),
+            depth_features=images.new_zeros((n, self.config.decoder_channels, h8, w8)),
+            depth_coarse=coarse, image=images,
+        )
+
+    def dense_input_weights(self) -> list[torch.Tensor]:
+        """The temporal block's first-layer weights that read the paper's pooled features (conv5 and
+        depth decoder), per conv; zeroed before the object-branch stage so that a later joint stage
+        starts from exactly the model that stage trained."""
+        cfg = self.config
+        dense_channels = cfg.vgg_channels()[-1] + cfg.decoder_channels
+        roi_channels = dense_channels + (cfg.object_channels if cfg.object_crop else 0)
+        readers = {roi_channels, roi_channels + cfg.memory_channels}  # [ROI features, memory] inputs
+        convs = [m for m in self.temporal.modules() if isinstance(m, nn.Conv2d) and m.in_channels in readers]
+        return [c.weight[:, :dense_channels] for c in convs]
