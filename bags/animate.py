@@ -12,8 +12,8 @@ from msg_adapters.detections import detection3d_array_to_poses
 from msg_adapters.types import stamp_ns
 from msg_adapters.typestore import bag_typestore
 from videopose_ros.data.shapes import class_extents
-from videopose_ros.engine import ObjectPose
 from videopose_ros.geometry import matrix_to_quat
+from videopose_ros.inference.frames import ObjectPose
 from videopose_ros.overlay import draw_overlay
 
 

@@ -112,7 +112,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
 
     from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
     from bags.reader import read_frames
-    from videopose_ros.engine import PoseEstimator
+    from videopose_ros.inference.engine import PoseEstimator
     from videopose_ros.machine import machine_info
 
     frames = list(read_frames(bag))

@@ -35,8 +35,8 @@ from videopose_ros.data.ycb_video import (
     load_model_points,
     read_image_set,
 )
-from videopose_ros.engine import ObjectPose
 from videopose_ros.geometry import matrix_to_quat
+from videopose_ros.inference.frames import ObjectPose
 
 DEFAULT_RATE_HZ = 30.0
 DATASET_KEY = "videopose.dataset_root"

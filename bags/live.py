@@ -23,9 +23,9 @@ from msg_adapters.detections import detection3d_array_to_poses
 from msg_adapters.types import stamp_ns
 from videopose_ros.data.ycb_video import load_model_points
 from videopose_ros.dds import large_image_environment, use_large_image_transport
-from videopose_ros.engine import ObjectPose
 from videopose_ros.evaluate import EvalResult, GroundTruth, LabelIoU, score_frame
 from videopose_ros.geometry import matrix_to_quat, project
+from videopose_ros.inference.frames import ObjectPose
 from videopose_ros.metrics import ResultsTable
 
 NODE = "pose_node"

@@ -22,7 +22,7 @@ from msg_adapters.sensors import (
 )
 from msg_adapters.types import stamp_ns
 from msg_adapters.typestore import bag_typestore
-from videopose_ros.engine import EngineFrame, ExternalBox
+from videopose_ros.inference.frames import EngineFrame, ExternalBox
 
 
 class BagError(ValueError):

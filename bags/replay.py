@@ -12,8 +12,8 @@ from tqdm import tqdm
 from bags.convert import DATASET_KEY
 from bags.reader import BagError, custom_data, gt_class_boxes, read_frames
 from videopose_ros.data.ycb_video import load_model_points
-from videopose_ros.engine import PoseEstimator
 from videopose_ros.evaluate import EvalResult, GroundTruth, LabelIoU, score_frame
+from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.metrics import COLUMNS, ResultsTable
 
 AUC_COLUMNS = ("ADD", "ADD-S", "ADD(-S)")

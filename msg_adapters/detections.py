@@ -16,7 +16,7 @@ import numpy as np
 
 from msg_adapters.sensors import MessageError, matrix_to_pose_msg, pose_msg, pose_msg_to_matrix
 from msg_adapters.types import MessageTypes
-from videopose_ros.engine import ExternalBox, ObjectPose
+from videopose_ros.inference.frames import ExternalBox, ObjectPose
 
 
 def detection2d_array_to_boxes(msg: Any) -> list[ExternalBox]:

@@ -19,7 +19,8 @@ from videopose_ros.backends.onnx_export import ExportError, export_for_checkpoin
 from videopose_ros.backends.quantize import calibration_images
 from videopose_ros.cli import main
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
-from videopose_ros.engine import EngineFrame, ExternalBox, ObjectPose, PoseEstimator
+from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 

@@ -19,8 +19,8 @@ from bags.convert import convert_dataset, convert_sequence
 from bags.reader import BagError, read_frames
 from bags.replay import regressions, replay
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, read_image_set
-from videopose_ros.engine import PoseEstimator
 from videopose_ros.evaluate import evaluate_dataset
+from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 

@@ -12,7 +12,7 @@ import pytest
 
 from videopose_ros.bench import STAGES, StageTimer
 from videopose_ros.bench_backends import BackendSpec
-from videopose_ros.engine import STAGES as ENGINE_STAGES
+from videopose_ros.inference.engine import STAGES as ENGINE_STAGES
 
 
 def test_stage_timer_accumulates_per_name() -> None:

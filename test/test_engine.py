@@ -12,11 +12,12 @@ import pytest
 import torch
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame
-from videopose_ros.engine import EngineConfig, EngineFrame, ExternalBox, PoseEstimator
 from videopose_ros.geometry import quat_to_matrix, scale_intrinsics, scale_pixels
+from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox
+from videopose_ros.inference.proposals import box_iou
 from videopose_ros.model import ModelConfig, Rois, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
-from videopose_ros.proposals import box_iou
 
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
                    memory_channels=8, fused_channels=16, head_width=32)
@@ -161,7 +162,7 @@ def test_unknown_classes_are_skipped_and_counted_and_missing_odometry_warns_once
     frame = _frames(synthetic_root, classes)[0]
     engine = PoseEstimator(model, classes)
     boxes = [*_external(frame, classes), ExternalBox("999_unicorn", np.array([1.0, 1.0, 20.0, 20.0]))]
-    with caplog.at_level(logging.WARNING, logger="videopose_ros.engine"):
+    with caplog.at_level(logging.WARNING, logger="videopose_ros.inference.engine"):
         for i in range(3):
             poses = engine.step(EngineFrame(frame.rgb, frame.K, i / 30, None, boxes))
     assert len(poses) == len(frame.class_ids)

@@ -15,7 +15,6 @@ import pytest
 import torch
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points, read_image_set
-from videopose_ros.engine import ObjectPose, PoseEstimator
 from videopose_ros.evaluate import (
     EvalResult,
     GroundTruth,
@@ -27,6 +26,8 @@ from videopose_ros.evaluate import (
     score_frame,
 )
 from videopose_ros.geometry import matrix_to_quat
+from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import ObjectPose
 from videopose_ros.metrics import ResultsTable
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint

@@ -22,7 +22,7 @@ from bags.reader import read_frames
 from bags.replay import replay
 from msg_adapters.typestore import bag_typestore
 from videopose_ros.data.ycb_video import load_classes
-from videopose_ros.engine import PoseEstimator
+from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
 

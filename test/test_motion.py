@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from videopose_ros.motion import PoseBuffer
+from videopose_ros.inference.motion import PoseBuffer
 
 
 def _rz(degrees: float) -> np.ndarray:

@@ -34,8 +34,8 @@ from msg_adapters.sensors import (
 )
 from msg_adapters.types import RclpyTypes, header, stamp_ns
 from msg_adapters.typestore import bag_types, bag_typestore
-from videopose_ros.engine import ObjectPose
 from videopose_ros.geometry import make_pose, matrix_to_quat
+from videopose_ros.inference.frames import ObjectPose
 
 FLAVOURS = {"rclpy": RclpyTypes, "rosbags": bag_types}
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from videopose_ros.engine import ObjectPose
+from videopose_ros.inference.frames import ObjectPose
 from videopose_ros.overlay import AXIS_M, draw_overlay
 
 K = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])

@@ -16,7 +16,8 @@ import torch
 
 from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame
 from videopose_ros.dds import large_image_environment
-from videopose_ros.engine import EngineFrame, ExternalBox, PoseEstimator
+from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineFrame, ExternalBox
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from videopose_ros.proposals import box_iou, label_map, label_proposals, match_to_ground_truth
+from videopose_ros.inference.proposals import box_iou, label_map, label_proposals, match_to_ground_truth
 
 NUM_CLASSES = 21
 

@@ -13,8 +13,8 @@ from bags.replay import regressions, replay
 from test.shipped_fixture import EVAL_BASELINE, REGRESSION_DATA, REPLAY_BASELINE, SPLIT, TOLERANCE
 from videopose_ros.data.synthetic import generate_dataset
 from videopose_ros.data.ycb_video import read_image_set
-from videopose_ros.engine import PoseEstimator
 from videopose_ros.evaluate import evaluate_dataset
+from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.model.checkpoint import load_checkpoint
 from videopose_ros.weights import SINGLE_FRAME, TEMPORAL, WEIGHTS_DIR
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
+from videopose_ros.inference.tracks import TrackMemory
 from videopose_ros.model import TemporalState
-from videopose_ros.tracks import TrackMemory
 
 SHAPE = (2, 3, 3)
 

@@ -21,7 +21,8 @@ import torch
 from videopose_ros.backends import BACKENDS, PRECISIONS, available_cores, check_choice
 from videopose_ros.backends.onnx_export import cache_root
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
-from videopose_ros.engine import STAGES, EngineFrame, ExternalBox, PoseEstimator
+from videopose_ros.inference.engine import STAGES, PoseEstimator
+from videopose_ros.inference.frames import EngineFrame, ExternalBox
 from videopose_ros.machine import machine_info
 from videopose_ros.model import CPU, PAPER, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint

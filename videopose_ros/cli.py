@@ -11,7 +11,7 @@ from pathlib import Path
 from bags.reader import BagError
 from videopose_ros.backends.choice import AUTO, BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.ycb_video import DatasetError
-from videopose_ros.model.checkpoint import CheckpointError
+from videopose_ros.errors import CheckpointError
 
 
 def _synth(args: argparse.Namespace) -> None:
@@ -168,7 +168,7 @@ def _replay(args: argparse.Namespace) -> None:
     import json
 
     from bags.replay import regressions, replay, report_markdown
-    from videopose_ros.engine import PoseEstimator
+    from videopose_ros.inference.engine import PoseEstimator
 
     if args.live:
         report = _replay_live(args)

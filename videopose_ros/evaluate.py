@@ -21,10 +21,11 @@ from tqdm import tqdm
 
 from videopose_ros.backends import InferenceBackend
 from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame, load_model_points, read_image_set
-from videopose_ros.engine import EngineConfig, EngineFrame, ExternalBox, ObjectPose, PoseEstimator
+from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
+from videopose_ros.inference.proposals import DEFAULT_MIN_AREA, box_iou, match_to_ground_truth
 from videopose_ros.metrics import ResultsTable, add, adds
 from videopose_ros.model import VideoPose
-from videopose_ros.proposals import DEFAULT_MIN_AREA, box_iou, match_to_ground_truth
 
 BOX_MODES = ("gt", "predicted")
 

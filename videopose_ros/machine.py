@@ -8,7 +8,7 @@ import os
 import platform
 from pathlib import Path
 
-from videopose_ros.backends.base import available_cores
+from videopose_ros.backends.names import available_cores
 
 #: CPU flags (as /proc/cpuinfo names them) that change which backend and precision is fastest.
 SPEED_FLAGS = ("avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_bf16", "amx_int8")

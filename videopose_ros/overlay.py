@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
-from videopose_ros.engine import ObjectPose
 from videopose_ros.geometry import project
+from videopose_ros.inference.frames import ObjectPose
 
 AXIS_M = 0.05
 _EDGES = [(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6), (5, 7), (6, 7)]

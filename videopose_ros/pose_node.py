@@ -58,8 +58,9 @@ from msg_adapters.sensors import (
 from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
-from videopose_ros.engine import EncodedImage, EngineConfig, EngineFrame, ObjectPose, PoseEstimator
-from videopose_ros.motion import PoseBuffer
+from videopose_ros.inference.engine import EncodedImage, PoseEstimator
+from videopose_ros.inference.frames import EngineConfig, EngineFrame, ObjectPose
+from videopose_ros.inference.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 from videopose_ros.owned_thread import start_owned_thread
 

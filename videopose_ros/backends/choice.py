@@ -10,7 +10,7 @@ import importlib.util
 from collections.abc import Collection
 from dataclasses import dataclass
 
-from videopose_ros.backends.base import BACKENDS, PRECISIONS, check_choice
+from videopose_ros.backends.names import BACKENDS, PRECISIONS, check_choice
 
 AUTO = "auto"
 #: What the node and the CLIs accept: a backend, or ``auto``.

@@ -28,13 +28,13 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from videopose_ros.backends import MANIFEST
 from videopose_ros.model import Rois, TemporalState, VideoPose
 from videopose_ros.model.checkpoint import CheckpointError, load_checkpoint
 from videopose_ros.model.config import ModelConfig
 from videopose_ros.model.videopose import FrameMaps
 
 FORMAT = "videopose-onnx-1"
-MANIFEST = "manifest.json"
 DEFAULT_OPSET = 18  # GridSample (16) and Einsum (12) are in; onnxruntime and OpenVINO read 18
 DENSE_OUTPUTS = ("depth", "label_logits", "conv5", "depth_features", "depth_coarse")
 FRAME_INPUTS = ("conv5", "depth_features", "depth_coarse", "boxes", "class_ids", "K", "camera_pose")

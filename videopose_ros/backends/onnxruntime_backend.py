@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from videopose_ros.backends.base import available_cores, check_choice
 from videopose_ros.backends.exported import ExportedBackend, unloadable
+from videopose_ros.backends.names import available_cores, check_choice
 from videopose_ros.backends.onnx_export import ExportedModel
 from videopose_ros.backends.quantize import INT8_GRAPH
 

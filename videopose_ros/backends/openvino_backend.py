@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from videopose_ros.backends.base import PRECISIONS, available_cores, check_choice
 from videopose_ros.backends.exported import ExportedBackend, unloadable
+from videopose_ros.backends.names import PRECISIONS, available_cores, check_choice
 from videopose_ros.backends.onnx_export import ExportedModel
 from videopose_ros.backends.quantize import INT8_GRAPH
 

@@ -8,7 +8,7 @@ from contextlib import AbstractContextManager, nullcontext
 
 import torch
 
-from videopose_ros.backends.base import PRECISIONS, available_cores, check_choice
+from videopose_ros.backends.names import PRECISIONS, available_cores, check_choice
 from videopose_ros.model import Rois, TemporalState, VideoPose
 from videopose_ros.model.heads import PoseOutput
 from videopose_ros.model.videopose import FrameMaps

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import torch
 
+from videopose_ros.errors import CheckpointError
 from videopose_ros.model.config import ModelConfig
 from videopose_ros.model.videopose import VideoPose
 
@@ -20,10 +21,6 @@ def first_line(exc: BaseException) -> str:
     """The first line of an exception's message (torch's unpickling errors run to many lines)."""
     text = str(exc).strip()
     return text.splitlines()[0] if text else ""
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used here; the message names the file and the reason."""
 
 
 def checkpoint_payload(model: VideoPose, classes: Sequence[str], half: bool = False,

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from videopose_ros.inference.proposals import box_iou
 from videopose_ros.model import TemporalState
-from videopose_ros.proposals import box_iou
 
 
 @dataclass

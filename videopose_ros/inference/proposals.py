@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import torch
 
-DEFAULT_MIN_AREA = 30  # pixels at the model input (320x240: a 6x5 patch)
+from videopose_ros.inference.frames import DEFAULT_MIN_AREA
 
 
 @dataclass(frozen=True)
