@@ -17,6 +17,7 @@ from msg_adapters.sensors import (
     MessageError,
     camera_info_to_model,
     check_image_matches,
+    depth_to_metres,
     image_to_rgb,
     odometry_to_camera_pose,
 )
@@ -65,7 +66,7 @@ def custom_data(path: str | Path) -> dict[str, str]:
     return dict(info.get("custom_data") or {})
 
 
-def _flush(stamp: int, group: dict[str, Any], camera: Any) -> BagFrame:
+def _flush(stamp: int, group: dict[str, Any], camera: Any, depth: bool) -> BagFrame:
     rgb = image_to_rgb(group[topics.COLOR])
     if camera is None:
         raise MessageError(f"no camera_info before the image at {stamp} ns")
@@ -77,17 +78,19 @@ def _flush(stamp: int, group: dict[str, Any], camera: Any) -> BagFrame:
         msg = group[topics.GT_BOXES]
         boxes = detection2d_array_to_boxes(msg)
         ids = [str(d.id) for d in msg.detections]
-    engine_frame = EngineFrame(rgb, camera.K, stamp / 1e9, pose, None)
+    depth_image = depth_to_metres(group[topics.DEPTH]) if depth and topics.DEPTH in group else None
+    engine_frame = EngineFrame(rgb, camera.K, stamp / 1e9, pose, None, depth_image)
     return BagFrame(stamp, engine_frame, objects, boxes, ids)
 
 
-def read_frames(path: str | Path) -> Iterator[BagFrame]:
+def read_frames(path: str | Path, depth: bool = False) -> Iterator[BagFrame]:
     """The bag's camera frames in time order. Messages pair by header stamp: a frame holds the
-    image, the odometry, and the ground truth of that stamp, with the latest camera_info."""
+    image, the odometry, and the ground truth of that stamp, with the latest camera_info; with
+    ``depth``, also the depth image of that stamp (decoded only then)."""
     from rosbags.highlevel import AnyReader
 
     path = bag_path(path)
-    wanted = set(topics.TYPES)
+    wanted = set(topics.TYPES) - (set() if depth else {topics.DEPTH})
     try:
         with AnyReader([path], default_typestore=bag_typestore()) as reader:
             present = {c.topic for c in reader.connections}
@@ -105,11 +108,11 @@ def read_frames(path: str | Path) -> Iterator[BagFrame]:
                 for old in sorted(s for s in pending if s < stamp):  # an earlier stamp is complete
                     group = pending.pop(old)
                     if topics.COLOR in group:
-                        yield _flush(old, group, camera)
+                        yield _flush(old, group, camera, depth)
                 pending.setdefault(stamp, {})[connection.topic] = msg
             for old in sorted(pending):
                 if topics.COLOR in pending[old]:
-                    yield _flush(old, pending[old], camera)
+                    yield _flush(old, pending[old], camera, depth)
     except MessageError as exc:
         raise BagError(f"{path}: {exc}") from exc
     except BagError:

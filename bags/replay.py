@@ -48,7 +48,7 @@ def replay(bags: Sequence[str | Path], engine: PoseEstimator, boxes: str = "gt",
     with tqdm(disable=not progress, unit="frame", desc="replay") as bar:
         for bag in bags:
             engine.reset("new bag")
-            for frame in read_frames(bag):
+            for frame in read_frames(bag, depth=engine.config.use_depth):
                 truth = GroundTruth(*gt_class_boxes(frame, classes))
                 tick = time.perf_counter()
                 estimates = engine.step(frame.engine_input(boxes))
@@ -81,9 +81,12 @@ def regressions(report: dict, baseline: dict, tolerance: float) -> list[str]:
     return found
 
 
-def report_markdown(report: dict) -> str:
-    """The per-object table of a report (the layout ``ResultsTable.to_markdown`` prints)."""
+def report_markdown(report: dict, all_classes: bool = False) -> str:
+    """The per-object table of a report (the layout ``ResultsTable.to_markdown`` prints): the classes
+    that occur, or every class with ``all_classes``."""
     lines = ["| object | " + " | ".join(COLUMNS) + " | count |", "|---" * (len(COLUMNS) + 2) + "|"]
     for name, row in [*report["classes"].items(), ("ALL", report["ALL"])]:
+        if not (all_classes or row["count"] or name == "ALL"):
+            continue
         lines.append(f"| {name} | " + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + f" | {row['count']} |")
     return "\n".join(lines) + "\n"

@@ -12,6 +12,7 @@ from bags.reader import BagError
 from videopose_ros.backends.choice import AUTO, BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.errors import CheckpointError
+from videopose_ros.inference.frames import FUSION_MODES
 
 
 def _synth(args: argparse.Namespace) -> None:
@@ -92,6 +93,27 @@ def _train(args: argparse.Namespace) -> None:
         print(f"wrote {Path(args.out) / LAST}")
 
 
+def _error_line(report: dict) -> str:
+    """The median errors of a report in one line."""
+    parts = []
+    if "rotation_median_deg" in report:
+        parts.append(f"rotation {report['rotation_median_deg']:.1f} deg (asymmetric classes, "
+                     f"{report['rotation_under_30deg_percent']:.0f} % under 30)")
+    if "translation_median_cm" in report:
+        parts.append(f"translation {report['translation_median_cm']:.2f} cm (Tz {report['tz_median_cm']:.2f} cm)")
+    return "median errors: " + ", ".join(parts) if parts else "median errors: no matched object"
+
+
+def _add_stage_arguments(parser: argparse.ArgumentParser) -> None:
+    """--depth and --fusion: the engine's stages after the network, as pose_node's parameters."""
+    parser.add_argument("--depth", action="store_true",
+                        help="measure each translation in the depth image and refine with ICP (pose_node's use_depth)")
+    parser.add_argument("--fusion", choices=FUSION_MODES, default="none",
+                        help="static: fuse each track in the world frame with the camera poses (pose_node's default); "
+                        "default none: the network alone, as the paper scores it")
+    parser.add_argument("--all-classes", action="store_true", help="print a row for every class, seen or not")
+
+
 def _eval(args: argparse.Namespace) -> None:
     import json
 
@@ -102,10 +124,12 @@ def _eval(args: argparse.Namespace) -> None:
     checkpoint = args.checkpoint or default_checkpoint()
     model, classes = open_backend(checkpoint, args.backend, args.device, args.precision, args.threads)
     result = evaluate_dataset(model, classes, args.data, split=args.split, boxes=args.boxes, device=args.device,
-                              progress=not args.quiet)
+                              progress=not args.quiet, use_depth=args.depth, fusion=args.fusion)
     report = result.to_dict()
-    report.update(checkpoint=str(checkpoint), backend=args.backend, precision=args.precision)
-    print(result.table.to_markdown())
+    report.update(checkpoint=str(checkpoint), backend=args.backend, precision=args.precision, depth=args.depth,
+                  fusion=args.fusion)
+    print(result.table.to_markdown(all_classes=args.all_classes))
+    print(_error_line(report))
     extra = f"label mIoU {report['label_mIoU']:.1f} %"
     if "proposal_recall@0.5" in report:
         extra += f", proposal recall at IoU 0.5 {report['proposal_recall@0.5']:.1f} %"
@@ -167,16 +191,25 @@ def _convert(args: argparse.Namespace) -> None:
 def _replay(args: argparse.Namespace) -> None:
     import json
 
-    from bags.replay import regressions, replay, report_markdown
+    from bags.replay import models_root, regressions, replay, report_markdown
+    from videopose_ros.backends import model_classes
+    from videopose_ros.data.ycb_video import load_model_points
     from videopose_ros.inference.engine import PoseEstimator
+    from videopose_ros.inference.frames import EngineConfig
 
     if args.live:
         report = _replay_live(args)
     else:
-        engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device, backend=args.backend,
-                                               precision=args.precision, threads=args.threads)
+        root = models_root(args.bags, args.models)
+        points = {name: load_model_points(root, name) for name in model_classes(args.checkpoint)}
+        engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device,
+                                               config=EngineConfig(use_depth=args.depth, fusion=args.fusion),
+                                               backend=args.backend, precision=args.precision, threads=args.threads,
+                                               model_points=points)
         report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
-    print(report_markdown(report))
+    report.update(depth=args.depth, fusion=args.fusion)
+    print(report_markdown(report, all_classes=args.all_classes))
+    print(_error_line(report))
     if args.live:
         node = report["node"]
         print(f"{report['frames_run']} frames, {report['frames_without_output']} without output (skipped by the "
@@ -225,7 +258,8 @@ def _replay_live(args: argparse.Namespace) -> dict:
     classes = model_classes(args.checkpoint)
     log = Path(args.node_log)
     run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log,
-                   parameters={"backend": args.backend, "precision": args.precision, "threads": args.threads or 0})
+                   parameters={"backend": args.backend, "precision": args.precision, "threads": args.threads or 0,
+                               "use_depth": args.depth, "fusion": args.fusion})
     report = score_live(args.bags[0], run, classes, args.models)
     if args.record:
         recording = write_recording(args.record, run)
@@ -334,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="also run the key-frame-position ablation (e.g. 2 5 10 15 19) on 20-frame clips")
     evaluate.add_argument("--max-keyframes", type=_positive, default=None,
                           help="key frames used by --positions (evenly spread; default all)")
+    _add_stage_arguments(evaluate)
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(run=_eval)
 
@@ -389,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--tolerance", type=float, default=1.0, help="AUC points an entry may fall (default 1)")
     replay.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
     _add_backend_arguments(replay)
+    _add_stage_arguments(replay)
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.add_argument("--live", action="store_true", help="play the bag over DDS into a pose_node process instead")
     replay.add_argument("--rate", type=float, default=1.0, help="--live playback speed factor (default 1)")

@@ -24,7 +24,7 @@ from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_
 from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.inference.proposals import DEFAULT_MIN_AREA, box_iou, match_to_ground_truth
-from videopose_ros.metrics import ResultsTable, add, adds
+from videopose_ros.metrics import SYMMETRIC_CLASSES, ResultsTable, add, adds
 from videopose_ros.model import VideoPose
 
 BOX_MODES = ("gt", "predicted")
@@ -60,6 +60,31 @@ class EvalResult:
     frames_run: int = 0
     seconds: float = 0.0
     boxes: str = "gt"
+    rotation_errors_deg: list[float] = field(default_factory=list)  # matched objects of asymmetric classes
+    translation_errors_m: list[float] = field(default_factory=list)  # every matched object
+    tz_errors_m: list[float] = field(default_factory=list)
+
+    def add_errors(self, class_name: str, R: np.ndarray, t: np.ndarray, R_gt: np.ndarray, t_gt: np.ndarray) -> None:
+        """The rotation (asymmetric classes only: a symmetric one has no single right rotation),
+        translation and Tz errors of one matched estimate."""
+        if class_name not in SYMMETRIC_CLASSES:
+            cosine = np.clip((np.trace(R @ R_gt.T) - 1.0) / 2.0, -1.0, 1.0)
+            self.rotation_errors_deg.append(float(np.degrees(np.arccos(cosine))))
+        self.translation_errors_m.append(float(np.linalg.norm(t - t_gt)))
+        self.tz_errors_m.append(float(abs(t[2] - t_gt[2])))
+
+    def error_medians(self) -> dict[str, float]:
+        """Median rotation error (degrees, asymmetric classes), the share under 30 degrees, and the
+        median translation and Tz errors (cm) of the matched objects."""
+        out: dict[str, float] = {}
+        if self.rotation_errors_deg:
+            rotation = np.asarray(self.rotation_errors_deg)
+            out["rotation_median_deg"] = float(np.median(rotation))
+            out["rotation_under_30deg_percent"] = float(100.0 * np.mean(rotation < 30.0))
+        if self.translation_errors_m:
+            out["translation_median_cm"] = float(100.0 * np.median(self.translation_errors_m))
+            out["tz_median_cm"] = float(100.0 * np.median(self.tz_errors_m))
+        return out
 
     def to_dict(self) -> dict:
         """``ResultsTable``'s layout plus the label IoU (where label maps were scored), the proposal
@@ -69,6 +94,7 @@ class EvalResult:
             out["label_mIoU"] = self.label_iou.mean()
         if self.boxes == "predicted":
             out["proposal_recall@0.5"] = 100.0 * self.proposals_found / max(self.proposals_wanted, 1)
+        out.update(self.error_medians())
         out["boxes"] = self.boxes
         out["frames_run"] = self.frames_run
         out["frames_per_s"] = self.frames_run / self.seconds if self.seconds else 0.0
@@ -100,14 +126,15 @@ def gt_boxes(frame: Frame) -> np.ndarray:
     return (frame.boxes + np.array([-0.5, -0.5, 0.5, 0.5])).reshape(-1, 4)
 
 
-def engine_frame(frame: Frame, classes: Sequence[str], boxes: str) -> EngineFrame:
+def engine_frame(frame: Frame, classes: Sequence[str], boxes: str, depth: bool = False) -> EngineFrame:
     """A dataset frame as the engine takes it: stamp from the frame number, the camera pose of
-    ``meta.mat`` and, for ``boxes="gt"``, the boxes of ``box.txt``."""
+    ``meta.mat``, for ``boxes="gt"`` the boxes of ``box.txt`` and, with ``depth``, its depth image."""
     external = None
     if boxes == "gt":
         external = [ExternalBox(classes[int(c) - 1], b) for c, b in zip(frame.class_ids, gt_boxes(frame), strict=True)]
     number = int(frame.frame_id.split("/")[1])
-    return EngineFrame(frame.rgb, frame.K, number / RATE_HZ, frame.camera_pose, external)
+    return EngineFrame(frame.rgb, frame.K, number / RATE_HZ, frame.camera_pose, external,
+                       frame.depth if depth else None)
 
 
 def _split_plan(root: Path, split: str) -> dict[str, set[str]]:
@@ -156,14 +183,17 @@ def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[Obje
         R_gt, t_gt = frame.poses[g][:3, :3], frame.poses[g][:3, 3]
         R, t = estimates[e].rotation, estimates[e].translation
         result.table.add_result(name, add(R, t, R_gt, t_gt, points[name]), adds(R, t, R_gt, t_gt, points[name]))
+        result.add_errors(name, R, t, R_gt, t_gt)
 
 
 def evaluate_dataset(
     model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, split: str = "keyframe",
     boxes: str = "gt", device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
+    use_depth: bool = False, fusion: str = "none",
 ) -> EvalResult:
     """Run every sequence of ``split`` as video and score the split's frames; ``model`` is a network
-    (run eagerly on a copy) or an inference backend."""
+    (run eagerly on a copy) or an inference backend. ``use_depth`` and ``fusion`` switch the
+    engine's stages after the network (the network alone by default, as the paper scores it)."""
     if boxes not in BOX_MODES:
         raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
     root = Path(root)
@@ -174,7 +204,8 @@ def evaluate_dataset(
     sequences = {s: list_frames(root, s) for s in plan}
     points = {name: load_model_points(root, name) for name in classes}
     result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes)
-    engine = PoseEstimator(model, list(classes), EngineConfig(min_area=min_area), device)
+    settings = EngineConfig(min_area=min_area, use_depth=use_depth, fusion=fusion)
+    engine = PoseEstimator(model, list(classes), settings, device, model_points=points)
     cfg = engine.backend.config
     total = sum(len(f) for f in sequences.values())
     start = time.perf_counter()
@@ -183,7 +214,7 @@ def evaluate_dataset(
             engine.reset("new sequence")
             for frame_id in frame_ids:
                 frame = load_frame(root, frame_id, dataset_classes)
-                estimates = engine.step(engine_frame(frame, classes, boxes))
+                estimates = engine.step(engine_frame(frame, classes, boxes, use_depth))
                 result.frames_run += 1
                 if frame_id in plan[sequence]:
                     score_frame(result, GroundTruth.of_frame(frame), estimates, engine.last_labels,
@@ -216,7 +247,7 @@ def evaluate_positions(
     if not keys:
         raise ValueError(f"{root}: no key frame of {split!r} has {clip_length - 1} frames before it")
     results = {p: EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes) for p in positions}
-    engine = PoseEstimator(model, list(classes), EngineConfig(), device)
+    engine = PoseEstimator(model, list(classes), EngineConfig(fusion="none"), device)
     with tqdm(total=len(keys) * sum(positions), disable=not progress, unit="frame", desc="positions") as bar:
         for ids, key in keys:
             frames: dict[int, Frame] = {}

@@ -141,9 +141,12 @@ class ResultsTable:
             writer.writerow([name, *(f"{row[c]:.2f}" for c in COLUMNS), row["count"]])
         return buffer.getvalue()
 
-    def to_markdown(self) -> str:
+    def to_markdown(self, all_classes: bool = False) -> str:
+        """The table as Markdown: the classes that occur (every class with ``all_classes``), then ALL."""
         lines = ["| object | " + " | ".join(COLUMNS) + " | count |", "|---" * (len(COLUMNS) + 2) + "|"]
         for name, row in self._iter_rows():
+            if not (all_classes or row["count"] or name == "ALL"):
+                continue
             cells = " | ".join(f"{row[c]:.1f}" for c in COLUMNS)
             lines.append(f"| {name} | {cells} | {row['count']} |")
         return "\n".join(lines) + "\n"

@@ -46,6 +46,10 @@ from videopose_ros.train_config import TrainConfig
 
 LAST = "last.pt"
 LOG = "log.jsonl"
+#: Loader processes start from a clean server process, not by forking the trainer: a fork after the
+#: validation pass (threads of OpenCV and torch alive in the parent) left the new loader hung in a
+#: lock the fork copied, and training stopped at the first epoch end (seen with one loader worker).
+LOADER_START = "forkserver"
 
 
 class EpochClips(Dataset):
@@ -258,7 +262,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
             sampler.start = run.epoch_step * sched.batch_size
             loader = DataLoader(view, batch_size=sched.batch_size, sampler=sampler, drop_last=True,
                                 num_workers=config.data.workers, worker_init_fn=_quiet_worker,
-                                persistent_workers=False, prefetch_factor=2 if config.data.workers else None)
+                                persistent_workers=False, prefetch_factor=2 if config.data.workers else None,
+                                multiprocessing_context=LOADER_START if config.data.workers else None)
             model.train()
             tick = time.perf_counter()
             for batch in loader:

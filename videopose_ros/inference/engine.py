@@ -8,6 +8,12 @@ boxes), takes the ROIs from those boxes or from the label head's proposals, cont
 object's track and memory, and returns object poses in the camera frame with boxes in the
 input image's pixels.
 
+Two optional stages follow the network (``EngineConfig``): the depth stage (``use_depth``) measures
+each object's translation in the frame's registered depth image and refines the pose by ICP
+(``inference.depth``); fusion (``fusion: static``, with odometry) fuses each track in the world
+frame (``inference.fusion``). Every pose carries its 6 x 6 covariance from ``UncertaintyModel``,
+fused or not.
+
 Memory resets when the stamp goes backwards, when the time since the last frame exceeds
 ``max_gap_s``, on ``reset()``, and per track after ``max_absent`` frames without it.
 """
@@ -26,7 +32,9 @@ import torch
 
 from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
 from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
+from videopose_ros.inference.depth import ObjectModel, refine_with_depth
 from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
+from videopose_ros.inference.fusion import TrackFusion, pose_covariance, ray_covariance
 from videopose_ros.inference.proposals import label_map, label_proposals
 from videopose_ros.inference.tracks import TrackMemory
 from videopose_ros.model import Rois, VideoPose
@@ -41,10 +49,14 @@ class EngineStats:
     resets: dict[str, int] = field(default_factory=Counter)
     unknown_classes: dict[str, int] = field(default_factory=Counter)
     without_odometry: int = 0
+    depth_measured: int = 0  # objects whose translation came from the depth image
+    depth_fallbacks: dict[str, int] = field(default_factory=Counter)  # objects that kept the RGB estimate, by why
+    fusion_outliers: int = 0  # estimates gated out of their track
+    fusion_restarts: int = 0  # tracks restarted after outliers in a row (a moved object)
 
 
 #: The engine's stages, as ``PoseEstimator.timings`` names them.
-STAGES = ("prepare", "dense", "proposals", "objects", "outputs")
+STAGES = ("prepare", "dense", "proposals", "objects", "depth", "fusion", "outputs")
 
 
 @dataclass(frozen=True)
@@ -62,9 +74,11 @@ class EncodedImage:
 
 class PoseEstimator:
     def __init__(self, model: VideoPose | InferenceBackend, classes: list[str], config: EngineConfig = EngineConfig(),
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", model_points: dict[str, np.ndarray] | None = None) -> None:
         """``model``: a network (run eagerly, on a copy, so that the caller's model, e.g. one being
-        trained, is untouched) or a backend from ``videopose_ros.backends``."""
+        trained, is untouched) or a backend from ``videopose_ros.backends``. ``model_points``: each
+        class's model points (M x 3, metres) for the depth stage's ICP (default: the built-in
+        shapes, which the synthetic data is made of)."""
         self.backend = TorchBackend(model, device) if isinstance(model, VideoPose) else model
         self.classes = list(classes)
         self.config = config
@@ -80,16 +94,22 @@ class PoseEstimator:
         self.stats = EngineStats()
         self._last_logits: torch.Tensor | None = None
         self._last_labels: np.ndarray | None = None
+        self.fusion = TrackFusion(config.fusion_settings)
+        self._model_points = model_points
+        self._object_models: dict[str, ObjectModel] = {}
+        #: why objects of the last frame kept their RGB estimate in the depth stage (for the node's log)
+        self.depth_notes: list[str] = []
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
                         config: EngineConfig = EngineConfig(), backend: str = "torch",
-                        precision: str = "float32", threads: int | None = None) -> PoseEstimator:
+                        precision: str = "float32", threads: int | None = None,
+                        model_points: dict[str, np.ndarray] | None = None) -> PoseEstimator:
         """The engine around a checkpoint (None: the shipped temporal model) or an export folder,
         on ``backend`` (torch, onnxruntime, openvino) in ``precision`` with ``threads`` (None: the
         cores this process may use)."""
         runner, classes = open_backend(path, backend, device, precision, threads)
-        return cls(runner, classes, config, device)
+        return cls(runner, classes, config, device, model_points)
 
     @property
     def last_labels(self) -> np.ndarray | None:
@@ -104,8 +124,9 @@ class PoseEstimator:
         return self.memory_shape is not None
 
     def reset(self, reason: str = "requested") -> None:
-        """Forget every object's memory (tracks restart)."""
+        """Forget every object's memory and fused state (tracks restart)."""
         self.memory.reset()
+        self.fusion.reset()
         self._last_stamp = None
         self.stats.resets[reason] += 1
 
@@ -128,6 +149,7 @@ class PoseEstimator:
         for frame in frames:  # the first run of each compiled graph allocates too
             self.step(frame)
         self.memory.reset()
+        self.fusion.reset()
         self._last_stamp, self._last_logits, self._last_labels = None, None, None
         self.stats = EngineStats()
 
@@ -233,15 +255,91 @@ class PoseEstimator:
         self.memory.update(track_ids, class_ids, new_state)
         rotations = quat_to_matrix(pose.quaternion.double()).cpu().numpy()
         translations = pose.translation.double().cpu().numpy()
-        quaternions = matrix_to_quat(rotations)  # w >= 0, consistent with the matrices
         image_boxes = scale_pixels(boxes, 1.0 / sx, 1.0 / sy)
+        K_image = np.asarray(frame.K, dtype=np.float64)
+        measured = np.zeros(len(class_ids), dtype=bool)
+        self.depth_notes = []
+        if self.config.use_depth and frame.depth is not None:
+            measured = self._depth_stage(frame, class_ids, image_boxes, rotations, translations)
+        clock.lap("depth")
+        covariances = [self._covariance(translations[i], K_image, bool(measured[i])) for i in range(len(class_ids))]
+        if self.config.fusion == "static" and frame.camera_pose is not None:
+            world_to_camera = np.asarray(frame.camera_pose, dtype=np.float64).reshape(4, 4)
+            for i, track_id in enumerate(track_ids):
+                estimate = np.eye(4)
+                estimate[:3, :3], estimate[:3, 3] = rotations[i], translations[i]
+                outcome = self.fusion.update(int(track_id), estimate, covariances[i], world_to_camera)
+                rotations[i], translations[i] = outcome.pose[:3, :3], outcome.pose[:3, 3]
+                covariances[i] = outcome.covariance
+                self.stats.fusion_outliers += int(outcome.outlier)
+                self.stats.fusion_restarts += int(outcome.restarted)
+            self.fusion.keep(set(self.memory.tracks))
+        clock.lap("fusion")
+        quaternions = matrix_to_quat(rotations)  # w >= 0, consistent with the matrices
         out = [
             ObjectPose(int(c), self.classes[int(c) - 1], int(t), rotations[i], quaternions[i],
-                       translations[i], image_boxes[i], float(scores[i]))
+                       translations[i], image_boxes[i], float(scores[i]), covariances[i])
             for i, (c, t) in enumerate(zip(class_ids, track_ids, strict=True))
         ]
         clock.lap("outputs")
         return sorted(out, key=lambda p: -p.score)
+
+    def _object_model(self, name: str) -> ObjectModel:
+        if name not in self._object_models:
+            if self._model_points is not None and name in self._model_points:
+                points = self._model_points[name]
+            else:
+                from videopose_ros.data.shapes import CLASS_SHAPES
+
+                if name not in CLASS_SHAPES:
+                    raise ValueError(f"no model points for class {name!r} (give model_points for the depth stage)")
+                points = CLASS_SHAPES[name].sample_surface(1000, np.random.default_rng(0))
+            self._object_models[name] = ObjectModel.from_points(points)
+        return self._object_models[name]
+
+    def _depth_stage(self, frame: EngineFrame, class_ids: np.ndarray, image_boxes: np.ndarray,
+                     rotations: np.ndarray, translations: np.ndarray) -> np.ndarray:
+        """Refine ``rotations`` and ``translations`` in place with the frame's depth image; which
+        objects were measured. A depth image that does not fit the frame is skipped whole."""
+        depth = np.asarray(frame.depth)
+        measured = np.zeros(len(class_ids), dtype=bool)
+        if depth.shape != frame.rgb.shape[:2]:
+            self._depth_fallback(f"depth image of shape {depth.shape}, colour {frame.rgb.shape[1]}x"
+                                 f"{frame.rgb.shape[0]}: not registered to it", len(class_ids), "depth size")
+            return measured
+        labels = self.last_labels
+        height, width = depth.shape
+        for i, class_id in enumerate(class_ids):
+            mask = None
+            if labels is not None:
+                mask = cv2.resize((labels == class_id).astype(np.uint8), (width, height),
+                                  interpolation=cv2.INTER_NEAREST).astype(bool)
+            name = self.classes[int(class_id) - 1]
+            result = refine_with_depth(rotations[i], translations[i], image_boxes[i], depth, frame.K,
+                                       self._object_model(name), mask, self.config.depth)
+            if result.measured:
+                rotations[i], translations[i] = result.rotation, result.translation
+                measured[i] = True
+                self.stats.depth_measured += 1
+            else:
+                self._depth_fallback(f"{name}: {result.reason} ({result.pixels} valid in its box, "
+                                     f"{self.config.depth.min_pixels} wanted)", 1, result.reason)
+        return measured
+
+    def _depth_fallback(self, note: str, count: int, key: str | None = None) -> None:
+        self.depth_notes.append(note)
+        self.stats.depth_fallbacks[key or note] += count
+
+    def _covariance(self, translation: np.ndarray, K: np.ndarray, measured: bool) -> np.ndarray:
+        """The 6 x 6 covariance of one frame's estimate (``UncertaintyModel``)."""
+        u = self.config.uncertainty
+        if measured:
+            along, lateral, rotation = u.depth_along_m, u.depth_lateral_m, u.depth_rotation_rad
+        else:
+            tz = max(float(translation[2]), 0.05)
+            focal = float(np.sqrt(K[0, 0] * K[1, 1]))
+            along, lateral, rotation = u.rgb_depth_fraction * tz, u.rgb_lateral_px * tz / focal, u.rgb_rotation_rad
+        return pose_covariance(ray_covariance(translation, along, lateral), rotation)
 
 
 class _StageClock:

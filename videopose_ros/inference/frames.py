@@ -4,10 +4,11 @@ without paying for torch's import."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+FUSION_MODES = ("static", "none")
 DEFAULT_MIN_AREA = 30  # label-head proposals: fewest pixels at the model input (320x240: a 6x5 patch)
 
 
@@ -28,6 +29,7 @@ class EngineFrame:
     stamp: float  # seconds
     camera_pose: np.ndarray | None = None  # 4 x 4 world -> camera; None: no odometry
     boxes: list[ExternalBox] | None = None  # None: ROIs from the label head
+    depth: np.ndarray | None = None  # H x W float32 metres registered to rgb, 0 = no reading; None: no depth
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,9 @@ class ObjectPose:
     translation: np.ndarray  # (3,) metres, camera frame
     box: np.ndarray  # (4,) x1 y1 x2 y2 in the input image's pixels (edges)
     score: float
+    #: 6 x 6 covariance over x y z (m) and rotation about x y z (rad), camera frame, row-major as
+    #: ROS's PoseWithCovariance; None where the pose is not an estimate (ground truth)
+    covariance: np.ndarray | None = None
 
     @property
     def matrix(self) -> np.ndarray:
@@ -56,3 +61,56 @@ class EngineConfig:
     min_iou: float = 0.1  # box overlap that continues a track
     min_area: int = DEFAULT_MIN_AREA  # proposal components smaller than this (model-input pixels) are ignored
     max_per_class: int | None = 1  # proposals per class (YCB-Video shows each class once)
+    use_depth: bool = False  # measure the translation in the frame's depth image and refine with ICP
+    fusion: str = "static"  # "static": fuse each track in the world frame when odometry is known; "none"
+    depth: DepthConfig = field(default_factory=lambda: DepthConfig())
+    fusion_settings: FusionConfig = field(default_factory=lambda: FusionConfig())
+    uncertainty: UncertaintyModel = field(default_factory=lambda: UncertaintyModel())
+
+    def __post_init__(self) -> None:
+        if self.fusion not in FUSION_MODES:
+            raise ValueError(f"fusion must be one of {', '.join(FUSION_MODES)}, got {self.fusion!r}")
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    """The depth stage: which pixels count, and how long ICP may run."""
+
+    min_pixels: int = 30  # fewer valid object pixels: keep the RGB estimate
+    ray: str = "points"  # the centre's viewing ray: through the depth points' median ("points") or the network's
+    max_points: int = 600  # observed points kept for ICP (evenly subsampled)
+    icp: str = "point_to_point"  # or "none": the depth-measured translation only
+    icp_rotation: bool = True  # ICP may turn the object too (False: translation only)
+    icp_iterations: int = 12
+    max_ms: float = 8.0  # ICP time bound per object
+    inlier_m: float = 0.01  # correspondences farther than this are dropped once ICP has settled
+
+    def __post_init__(self) -> None:
+        if self.ray not in ("points", "network"):
+            raise ValueError(f"ray must be points or network, got {self.ray!r}")
+        if self.icp not in ("point_to_point", "none"):
+            raise ValueError(f"icp must be point_to_point or none, got {self.icp!r}")
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """The world-frame fusion of a static object's track (``fusion``)."""
+
+    gate_chi2: float = 16.27  # squared Mahalanobis distance over 3 dof: 99.9 % of inliers pass
+    max_outliers: int = 3  # this many gated translations in a row: the object moved, the track restarts
+    process_translation_m: float = 0.002  # random walk per frame allowed to a "static" object
+    process_rotation_rad: float = 0.01
+
+
+@dataclass(frozen=True)
+class UncertaintyModel:
+    """Standard deviations of one frame's estimate, by where its translation came from. A network's
+    translation error lies mostly along the viewing ray (Tz), so the covariance is that of a
+    cylinder about the ray: ``along`` on the ray, ``lateral`` across it."""
+
+    rgb_depth_fraction: float = 0.1  # sigma of Tz from the network, as a fraction of Tz
+    rgb_lateral_px: float = 3.0  # sigma of the object's centre from the network, input-image pixels
+    rgb_rotation_rad: float = 0.6
+    depth_along_m: float = 0.008  # measured in the depth image (and ICP)
+    depth_lateral_m: float = 0.004
+    depth_rotation_rad: float = 0.4

@@ -1,0 +1,136 @@
+"""World-frame fusion of each track, for objects that stand still while the camera moves.
+
+Each frame's estimate (object -> camera, with its 6 x 6 covariance in the camera frame) is carried
+into the world frame with the camera pose and fused into the track's state by a recursive
+estimator on SE(3): translation and rotation are kept apart (a Kalman filter on the position,
+and one on the rotation's tangent space, the innovation ``log(R_meas R_fused^T)`` about world
+axes), each with a small random walk per frame. A network's translation error lies along its
+viewing ray; views from other directions shrink the fused covariance across it.
+
+Gating: an estimate whose translation lies beyond ``gate_chi2`` (squared Mahalanobis distance of
+the innovation) is an outlier and not fused; ``max_outliers`` in a row mean the object was moved
+or the track was wrong, and the track starts over from the newest estimate. A rotation outlier
+alone is skipped, never a restart: rotations of symmetric objects jump by design.
+
+The fused pose is returned in the current camera frame, with its covariance rotated there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from videopose_ros.inference.frames import FusionConfig
+
+
+def ray_covariance(translation: np.ndarray, along: float, lateral: float) -> np.ndarray:
+    """3 x 3 covariance with standard deviation ``along`` on the viewing ray through
+    ``translation`` and ``lateral`` across it."""
+    ray = np.asarray(translation, dtype=np.float64)
+    norm = np.linalg.norm(ray)
+    ray = ray / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
+    outer = np.outer(ray, ray)
+    return along**2 * outer + lateral**2 * (np.eye(3) - outer)
+
+
+def pose_covariance(translation_cov: np.ndarray, rotation_sigma: float) -> np.ndarray:
+    """The 6 x 6 block-diagonal covariance (x y z, then rotation about x y z)."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = translation_cov
+    out[3:, 3:] = rotation_sigma**2 * np.eye(3)
+    return out
+
+
+def _symmetric(matrix: np.ndarray) -> np.ndarray:
+    return 0.5 * (matrix + matrix.T)
+
+
+@dataclass
+class FusedTrack:
+    position: np.ndarray  # (3,) object centre in the world
+    position_cov: np.ndarray  # 3 x 3
+    rotation: np.ndarray  # 3 x 3 object -> world
+    rotation_cov: np.ndarray  # 3 x 3 about world axes
+    outliers: int = 0  # gated translations in a row
+    fused: int = 1  # estimates fused since the track (re)started
+
+
+@dataclass(frozen=True)
+class FusionOutcome:
+    pose: np.ndarray  # 4 x 4 object -> camera, fused
+    covariance: np.ndarray  # 6 x 6 camera frame
+    outlier: bool  # this frame's translation was gated out
+    restarted: bool  # this frame restarted the track
+
+
+class TrackFusion:
+    """Fused states by track id."""
+
+    def __init__(self, config: FusionConfig = FusionConfig()) -> None:
+        self.config = config
+        self.tracks: dict[int, FusedTrack] = {}
+
+    def reset(self) -> None:
+        self.tracks.clear()
+
+    def keep(self, track_ids: set[int]) -> None:
+        """Forget the tracks not in ``track_ids`` (those the engine dropped)."""
+        for track_id in set(self.tracks) - track_ids:
+            del self.tracks[track_id]
+
+    def update(self, track_id: int, object_to_camera: np.ndarray, covariance: np.ndarray,
+               world_to_camera: np.ndarray) -> FusionOutcome:
+        """Fuse one estimate (4 x 4 object -> camera, 6 x 6 camera-frame covariance) of track
+        ``track_id`` seen from a camera at ``world_to_camera``."""
+        cam_to_world = np.linalg.inv(world_to_camera)
+        R_wc = cam_to_world[:3, :3]
+        position = R_wc @ object_to_camera[:3, 3] + cam_to_world[:3, 3]
+        rotation = R_wc @ object_to_camera[:3, :3]
+        position_cov = _symmetric(R_wc @ covariance[:3, :3] @ R_wc.T)
+        rotation_cov = _symmetric(R_wc @ covariance[3:, 3:] @ R_wc.T)
+        track = self.tracks.get(track_id)
+        outlier = restarted = False
+        if track is None:
+            track = self.tracks[track_id] = FusedTrack(position, position_cov, rotation, rotation_cov)
+        else:
+            cfg = self.config
+            track.position_cov = track.position_cov + cfg.process_translation_m**2 * np.eye(3)
+            track.rotation_cov = track.rotation_cov + cfg.process_rotation_rad**2 * np.eye(3)
+            innovation = position - track.position
+            S = track.position_cov + position_cov
+            if innovation @ np.linalg.solve(S, innovation) > cfg.gate_chi2:
+                outlier = True
+                track.outliers += 1
+                if track.outliers >= cfg.max_outliers:
+                    restarted = True
+                    track = self.tracks[track_id] = FusedTrack(position, position_cov, rotation, rotation_cov)
+            else:
+                track.outliers = 0
+                track.position, track.position_cov = _kalman(track.position, track.position_cov, innovation,
+                                                             position_cov)
+                delta = Rotation.from_matrix(rotation @ track.rotation.T).as_rotvec()
+                S_r = track.rotation_cov + rotation_cov
+                if delta @ np.linalg.solve(S_r, delta) <= cfg.gate_chi2:
+                    correction, track.rotation_cov = _kalman(np.zeros(3), track.rotation_cov, delta, rotation_cov)
+                    track.rotation = Rotation.from_rotvec(correction).as_matrix() @ track.rotation
+                track.fused += 1
+        pose = np.eye(4)
+        R_cw = world_to_camera[:3, :3]
+        pose[:3, :3] = R_cw @ track.rotation
+        pose[:3, 3] = R_cw @ track.position + world_to_camera[:3, 3]
+        out_cov = np.zeros((6, 6))
+        out_cov[:3, :3] = _symmetric(R_cw @ track.position_cov @ R_cw.T)
+        out_cov[3:, 3:] = _symmetric(R_cw @ track.rotation_cov @ R_cw.T)
+        return FusionOutcome(pose, out_cov, outlier, restarted)
+
+
+def _kalman(state: np.ndarray, cov: np.ndarray, innovation: np.ndarray,
+            measurement_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One Kalman update with an identity measurement model; Joseph form, so the covariance stays
+    symmetric positive definite."""
+    gain = np.linalg.solve((cov + measurement_cov).T, cov.T).T  # cov (cov + R)^-1
+    keep = np.eye(len(state)) - gain
+    new_cov = keep @ cov @ keep.T + gain @ measurement_cov @ gain.T
+    return state + gain @ innovation, _symmetric(new_cov)
