@@ -13,10 +13,12 @@ Every failure keeps the RGB estimate and says why, so a bad depth image never co
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
 
 from videopose_ros.inference.frames import DepthConfig
 
@@ -65,7 +67,7 @@ def object_points(depth: np.ndarray, K: np.ndarray, box: np.ndarray, mask: np.nd
                   config: DepthConfig) -> tuple[np.ndarray, str]:
     """Camera-frame points (n, 3) of an object's valid depth pixels inside ``box`` (x1 y1 x2 y2,
     pixel edges): its ``mask`` (H x W bool) where that has ``min_pixels``, else the box's central
-    half. Returns the points and which pixels were used (``mask`` or ``box centre``)."""
+    part (``box_fraction``). Returns the points and which pixels were used (``mask`` or ``box centre``)."""
     height, width = depth.shape
     rows = _pixel_range(box[[1, 3]], height, 0.0, 1.0)
     cols = _pixel_range(box[[0, 2]], width, 0.0, 1.0)
@@ -75,7 +77,8 @@ def object_points(depth: np.ndarray, K: np.ndarray, box: np.ndarray, mask: np.nd
     if np.count_nonzero(chosen) < config.min_pixels:
         source = "box centre"
         centre = np.zeros((height, width), dtype=bool)
-        centre[_pixel_range(box[[1, 3]], height, 0.25, 0.75), _pixel_range(box[[0, 2]], width, 0.25, 0.75)] = True
+        lo, hi = 0.5 - config.box_fraction / 2, 0.5 + config.box_fraction / 2
+        centre[_pixel_range(box[[1, 3]], height, lo, hi), _pixel_range(box[[0, 2]], width, lo, hi)] = True
         chosen = region & centre[rows, cols]
     v, u = np.nonzero(chosen)
     z = depth[rows, cols][v, u].astype(np.float64)
@@ -98,13 +101,27 @@ def kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return R, mu_t - R @ mu_s
 
 
+def near_band(points: np.ndarray, half_width: float) -> np.ndarray:
+    """The points whose depth lies within ``half_width`` of the median: the object, not the table
+    behind it or an occluder in front."""
+    if len(points) == 0:
+        return points
+    median = np.median(points[:, 2])
+    return points[np.abs(points[:, 2] - median) <= half_width]
+
+
 def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.ndarray, depth: np.ndarray,
                       K: np.ndarray, model: ObjectModel, mask: np.ndarray | None,
-                      config: DepthConfig) -> DepthResult:
-    """The pose of one object after the depth stage (see the module docstring)."""
+                      config: DepthConfig, starts: Sequence[np.ndarray] = ()) -> DepthResult:
+    """The pose of one object after the depth stage (see the module docstring). ICP starts from the
+    network's rotation and from each of ``starts`` (the track's last refined rotation, rotations
+    spread over SO(3)); with several, they are screened on a subset of the points and the best is
+    refined on all. The fit with the smallest truncated residual wins; near-ties (``config.tie``)
+    go to the fit nearest the network's rotation."""
     rotation = np.asarray(rotation, dtype=np.float64)
     translation = np.asarray(translation, dtype=np.float64)
     points, _ = object_points(depth, K, box, mask, config)
+    points = near_band(points, config.band * model.half_extent)
     if len(points) < config.min_pixels:
         return DepthResult(rotation, translation, False, "too few depth pixels", len(points))
     if translation[2] <= 1e-6 or not np.all(np.isfinite(translation)):
@@ -115,19 +132,54 @@ def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.nda
         t = np.array([ray[0] * depth_z, ray[1] * depth_z, depth_z])
     else:  # the network's ray, the measured depth
         t = translation * (depth_z / translation[2])
-    R = rotation
-    rms = float("nan")
-    if config.icp == "point_to_point":
-        R, t, rms = _icp(R, t, points, model, config)
-    return DepthResult(R, t, True, "", len(points), rms)
+    if config.icp == "none":
+        return DepthResult(rotation, t, True, "", len(points))
+    candidates = [rotation, *(np.asarray(R0, dtype=np.float64) for R0 in starts)]
+    if len(candidates) > 1:  # screen the starts cheaply on a subset of the points, refine the best
+        subset = points[np.linspace(0, len(points) - 1, min(len(points), 150)).astype(int)]
+        quick = replace(config, icp_iterations=5, max_ms=float("inf"))
+        screened = _closest_good_fit([_icp(R0, t, subset, model, quick) for R0 in candidates], rotation, config.tie)
+        candidates, t = [screened[0]], screened[1]
+    R, t_fit, rms, _ = _icp(candidates[0], t, points, model, config)
+    return DepthResult(R, t_fit, True, "", len(points), rms)
+
+
+def _closest_good_fit(fits: list[tuple[np.ndarray, np.ndarray, float, float]], rotation: np.ndarray,
+                      tolerance: float = 0.1) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Of the fits whose truncated residual is within ``tolerance`` (relative) of the best, the one
+    whose rotation is nearest ``rotation``: the depth image decides how well a pose fits, and where
+    it cannot tell poses apart (a box turned half a turn fits its depth as well), the network's
+    rotation decides."""
+    best = min(fit[3] for fit in fits)
+    good = [fit for fit in fits if fit[3] <= best * (1.0 + tolerance) + 1e-12]
+    return min(good, key=lambda fit: _angle(fit[0], rotation))
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(a @ b.T) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def spread_rotations(count: int) -> list[np.ndarray]:
+    """``count`` rotations spread evenly over SO(3) (a fixed, deterministic set: the
+    super-Fibonacci spiral of Alexa, CVPR 2022)."""
+    if count <= 0:
+        return []
+    phi, psi = np.sqrt(2.0), 1.533751168755204288118041
+    i = np.arange(count) + 0.5
+    s = i / count
+    r, R_ = np.sqrt(s), np.sqrt(1.0 - s)
+    alpha, beta = 2.0 * np.pi * i / phi, 2.0 * np.pi * i / psi
+    q = np.stack([r * np.sin(alpha), r * np.cos(alpha), R_ * np.sin(beta), R_ * np.cos(beta)], axis=1)  # x y z w
+    return list(Rotation.from_quat(q).as_matrix())
 
 
 def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
-         config: DepthConfig) -> tuple[np.ndarray, np.ndarray, float]:
+         config: DepthConfig) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Point-to-point ICP of the observed ``points`` (camera frame) onto the model: each point is
     matched to its nearest model point (in the object frame), the pose refitted. The match radius
     starts at the object's size and shrinks to ``inlier_m``; the loop stops at the iteration
-    count, the time bound or convergence."""
+    count, the time bound or convergence. Returns the pose, the inlier RMS and the truncated
+    residual (mean of min(d, inlier_m)^2 over all points) that ranks fits from different starts."""
     deadline = time.perf_counter() + config.max_ms / 1000.0
     radius = max(4.0 * model.half_extent, 2.0 * config.inlier_m)
     rms = float("nan")
@@ -148,4 +200,6 @@ def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
         radius = max(config.inlier_m, 0.5 * radius)
         if step < 1e-4 or time.perf_counter() > deadline:
             break
-    return R, t, rms
+    distance, _ = model.tree.query((points - t) @ R)
+    truncated = float(np.mean(np.minimum(distance, config.inlier_m) ** 2))
+    return R, t, rms, truncated

@@ -32,7 +32,7 @@ import torch
 
 from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
 from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
-from videopose_ros.inference.depth import ObjectModel, refine_with_depth
+from videopose_ros.inference.depth import ObjectModel, refine_with_depth, spread_rotations
 from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.inference.fusion import TrackFusion, pose_covariance, ray_covariance
 from videopose_ros.inference.proposals import label_map, label_proposals
@@ -99,6 +99,10 @@ class PoseEstimator:
         self._object_models: dict[str, ObjectModel] = {}
         #: why objects of the last frame kept their RGB estimate in the depth stage (for the node's log)
         self.depth_notes: list[str] = []
+        #: per track, its last depth-refined rotation (camera frame) and that frame's camera pose
+        self._refined: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
+        self._spread = spread_rotations(config.depth.restarts)
+        self._depth_frames: Counter[int] = Counter()  # frames each track has been refined in (the restarts' turn)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None, device: str = "cpu",
@@ -150,6 +154,8 @@ class PoseEstimator:
             self.step(frame)
         self.memory.reset()
         self.fusion.reset()
+        self._refined.clear()
+        self._depth_frames.clear()
         self._last_stamp, self._last_logits, self._last_labels = None, None, None
         self.stats = EngineStats()
 
@@ -259,11 +265,19 @@ class PoseEstimator:
         K_image = np.asarray(frame.K, dtype=np.float64)
         measured = np.zeros(len(class_ids), dtype=bool)
         self.depth_notes = []
+        fusing = self.config.fusion == "static" and frame.camera_pose is not None
         if self.config.use_depth and frame.depth is not None:
-            measured = self._depth_stage(frame, class_ids, image_boxes, rotations, translations)
+            measured = self._depth_stage(frame, class_ids, image_boxes, rotations, translations,
+                                         [self._icp_starts(int(t), frame.camera_pose) for t in track_ids])
+            for i, track_id in enumerate(track_ids):
+                if measured[i]:
+                    self._refined[int(track_id)] = (rotations[i].copy(), frame.camera_pose)
+        for track_id in set(self._refined) - set(self.memory.tracks):
+            del self._refined[track_id]
+            self._depth_frames.pop(track_id, None)
         clock.lap("depth")
         covariances = [self._covariance(translations[i], K_image, bool(measured[i])) for i in range(len(class_ids))]
-        if self.config.fusion == "static" and frame.camera_pose is not None:
+        if fusing:
             world_to_camera = np.asarray(frame.camera_pose, dtype=np.float64).reshape(4, 4)
             for i, track_id in enumerate(track_ids):
                 estimate = np.eye(4)
@@ -284,6 +298,22 @@ class PoseEstimator:
         clock.lap("outputs")
         return sorted(out, key=lambda p: -p.score)
 
+    def _icp_starts(self, track_id: int, camera_pose: np.ndarray | None) -> list[np.ndarray]:
+        """Rotations ICP starts from besides the network's: for a new track every spread rotation;
+        then the track's last refined rotation carried into this camera (by the camera motion when
+        both poses are known, else as it was: consecutive frames differ little) and the next
+        ``restarts_per_frame`` spread rotations in turn, so that a wrong fit is left again."""
+        if track_id not in self._refined:
+            return list(self._spread)
+        rotation, then = self._refined[track_id]
+        if then is not None and camera_pose is not None:
+            rotation = np.asarray(camera_pose)[:3, :3] @ np.asarray(then)[:3, :3].T @ rotation
+        turn = self._depth_frames[track_id]
+        self._depth_frames[track_id] += 1
+        count = min(self.config.depth.restarts_per_frame, len(self._spread))
+        chosen = [self._spread[(turn * count + k) % len(self._spread)] for k in range(count)] if self._spread else []
+        return [rotation, *chosen]
+
     def _object_model(self, name: str) -> ObjectModel:
         if name not in self._object_models:
             if self._model_points is not None and name in self._model_points:
@@ -298,7 +328,8 @@ class PoseEstimator:
         return self._object_models[name]
 
     def _depth_stage(self, frame: EngineFrame, class_ids: np.ndarray, image_boxes: np.ndarray,
-                     rotations: np.ndarray, translations: np.ndarray) -> np.ndarray:
+                     rotations: np.ndarray, translations: np.ndarray,
+                     starts: list[list[np.ndarray]]) -> np.ndarray:
         """Refine ``rotations`` and ``translations`` in place with the frame's depth image; which
         objects were measured. A depth image that does not fit the frame is skipped whole."""
         depth = np.asarray(frame.depth)
@@ -307,7 +338,7 @@ class PoseEstimator:
             self._depth_fallback(f"depth image of shape {depth.shape}, colour {frame.rgb.shape[1]}x"
                                  f"{frame.rgb.shape[0]}: not registered to it", len(class_ids), "depth size")
             return measured
-        labels = self.last_labels
+        labels = self.last_labels if self.config.depth.label_mask else None
         height, width = depth.shape
         for i, class_id in enumerate(class_ids):
             mask = None
@@ -316,7 +347,7 @@ class PoseEstimator:
                                   interpolation=cv2.INTER_NEAREST).astype(bool)
             name = self.classes[int(class_id) - 1]
             result = refine_with_depth(rotations[i], translations[i], image_boxes[i], depth, frame.K,
-                                       self._object_model(name), mask, self.config.depth)
+                                       self._object_model(name), mask, self.config.depth, starts[i])
             if result.measured:
                 rotations[i], translations[i] = result.rotation, result.translation
                 measured[i] = True

@@ -77,11 +77,19 @@ class DepthConfig:
     """The depth stage: which pixels count, and how long ICP may run."""
 
     min_pixels: int = 30  # fewer valid object pixels: keep the RGB estimate
+    # True: the label head's mask inside the box where it has min_pixels; off by default, since the
+    # whole box within the depth band measured better with the shipped label head (README)
+    label_mask: bool = False
+    band: float = 2.0  # points farther than this many half extents from the median depth are dropped
+    box_fraction: float = 1.0  # without a usable mask: the central part of the box used (a fraction of its sides)
     ray: str = "points"  # the centre's viewing ray: through the depth points' median ("points") or the network's
     max_points: int = 600  # observed points kept for ICP (evenly subsampled)
     icp: str = "point_to_point"  # or "none": the depth-measured translation only
     icp_rotation: bool = True  # ICP may turn the object too (False: translation only)
     icp_iterations: int = 12
+    tie: float = 0.05  # fits this close (relative) to the best residual are ties: the network's rotation decides
+    restarts: int = 24  # rotations spread over SO(3) that ICP also starts from: all of them for a new track,
+    restarts_per_frame: int = 4  # then this many per frame in turn, beside the track's last refined rotation
     max_ms: float = 8.0  # ICP time bound per object
     inlier_m: float = 0.01  # correspondences farther than this are dropped once ICP has settled
 

@@ -80,6 +80,17 @@ class TrackFusion:
         for track_id in set(self.tracks) - track_ids:
             del self.tracks[track_id]
 
+    def predict(self, track_id: int, world_to_camera: np.ndarray) -> np.ndarray | None:
+        """The track's fused pose (4 x 4 object -> camera) seen from ``world_to_camera``; None for
+        a track with no fused state."""
+        track = self.tracks.get(track_id)
+        if track is None:
+            return None
+        pose = np.eye(4)
+        pose[:3, :3] = world_to_camera[:3, :3] @ track.rotation
+        pose[:3, 3] = world_to_camera[:3, :3] @ track.position + world_to_camera[:3, 3]
+        return pose
+
     def update(self, track_id: int, object_to_camera: np.ndarray, covariance: np.ndarray,
                world_to_camera: np.ndarray) -> FusionOutcome:
         """Fuse one estimate (4 x 4 object -> camera, 6 x 6 camera-frame covariance) of track
@@ -116,10 +127,8 @@ class TrackFusion:
                     correction, track.rotation_cov = _kalman(np.zeros(3), track.rotation_cov, delta, rotation_cov)
                     track.rotation = Rotation.from_rotvec(correction).as_matrix() @ track.rotation
                 track.fused += 1
-        pose = np.eye(4)
+        pose = self.predict(track_id, world_to_camera)
         R_cw = world_to_camera[:3, :3]
-        pose[:3, :3] = R_cw @ track.rotation
-        pose[:3, 3] = R_cw @ track.position + world_to_camera[:3, 3]
         out_cov = np.zeros((6, 6))
         out_cov[:3, :3] = _symmetric(R_cw @ track.position_cov @ R_cw.T)
         out_cov[3:, 3:] = _symmetric(R_cw @ track.rotation_cov @ R_cw.T)
