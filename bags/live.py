@@ -74,11 +74,13 @@ def diagnostics_account_for(diagnostics: Mapping[str, str], outputs: int) -> boo
             and outputs >= counts["processed"])
 
 
-def node_inputs(boxes: str) -> list[str]:
-    """The bag topics that the node takes: images, camera_info, odometry, and the ground-truth
-    boxes as detections when ``boxes`` is "gt". Only these are played: a depth image the node
-    never reads would cost the player a 600 KB publish between each colour image and its boxes."""
-    return [topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
+def node_inputs(boxes: str, depth: bool = False) -> list[str]:
+    """The bag topics that the node takes: images, camera_info, odometry, the ground-truth boxes
+    as detections when ``boxes`` is "gt", and the depth images when the node uses them. Only these
+    are played: a depth image the node never reads would cost the player a 600 KB publish between
+    each colour image and its boxes."""
+    return ([topics.COLOR, topics.CAMERA_INFO, topics.ODOM] + ([topics.GT_BOXES] if boxes == "gt" else [])
+            + ([topics.DEPTH] if depth else []))
 
 
 def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
@@ -88,6 +90,7 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
     extra = [arg for name, value in (parameters or {}).items() for arg in ("-p", f"{name}:={value}")]
     command = [sys.executable, "-m", module, "--ros-args",
                "-r", f"image:={topics.COLOR}", "-r", f"camera_info:={topics.CAMERA_INFO}", "-r", f"odom:={topics.ODOM}",
+               "-r", f"depth:={topics.DEPTH}",
                "-p", "input_qos:=reliable", "-p", f"use_detections:={'true' if boxes == 'gt' else 'false'}", *extra]
     if boxes == "gt":
         command += ["-r", f"detections:={topics.GT_BOXES}"]
@@ -178,7 +181,7 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
             if topic == topics.COLOR:
                 run.played_ns[timestamp] = time.time_ns()
 
-        inputs = node_inputs(boxes)
+        inputs = node_inputs(boxes, str((parameters or {}).get("use_depth", False)).lower() == "true")
         played_topics = inputs + ([topics.GT_MARKERS] if record else [])  # and what the recording keeps
         play(bag, player, rate=rate, before_publish=before_publish, wait_for=inputs, topics=played_topics,
              preload=preload)

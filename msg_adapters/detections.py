@@ -37,10 +37,13 @@ def detection2d_array_to_boxes(msg: Any) -> list[ExternalBox]:
     return boxes
 
 
-def _hypothesis(types: MessageTypes, class_name: str, score: float, pose: Any) -> Any:
+def _hypothesis(types: MessageTypes, class_name: str, score: float, pose: Any,
+                covariance: np.ndarray | None = None) -> Any:
+    """``covariance``: 6 x 6 over x y z and rotation about x y z (None: all zero, as for ground truth)."""
+    values = np.zeros(36) if covariance is None else np.ascontiguousarray(covariance, dtype=np.float64).reshape(36)
     return types.new("vision_msgs/msg/ObjectHypothesisWithPose",
                      hypothesis=types.new("vision_msgs/msg/ObjectHypothesis", class_id=class_name, score=float(score)),
-                     pose=types.new("geometry_msgs/msg/PoseWithCovariance", pose=pose, covariance=np.zeros(36)))
+                     pose=types.new("geometry_msgs/msg/PoseWithCovariance", pose=pose, covariance=values))
 
 
 def boxes_to_detection2d_array(types: MessageTypes, header: Any, class_names: Sequence[str],
@@ -80,17 +83,18 @@ def detection3d(types: MessageTypes, header: Any, class_name: str, matrix: np.nd
 
 
 def _detection3d(types: MessageTypes, header: Any, class_name: str, pose: Any, score: float,
-                 extent: Sequence[float], object_id: str) -> Any:
+                 extent: Sequence[float], object_id: str, covariance: np.ndarray | None = None) -> Any:
     bbox = types.new("vision_msgs/msg/BoundingBox3D", center=pose, size=_vector(types, extent))
-    results = [_hypothesis(types, class_name, score, pose)]
+    results = [_hypothesis(types, class_name, score, pose, covariance)]
     return types.new("vision_msgs/msg/Detection3D", header=header, results=results, bbox=bbox, id=object_id)
 
 
 def poses_to_detection3d_array(types: MessageTypes, header: Any, poses: Sequence[ObjectPose],
                                extents: dict[str, np.ndarray]) -> Any:
-    """The node's ``~/detections``: per object class name, score, pose, extents; id = track id."""
+    """The node's ``~/detections``: per object class name, score, pose with its covariance, extents;
+    id = track id."""
     detections = [_detection3d(types, header, p.class_name, _object_pose_msg(types, p), p.score,
-                               extents.get(p.class_name, (0, 0, 0)), str(p.track_id)) for p in poses]
+                               extents.get(p.class_name, (0, 0, 0)), str(p.track_id), p.covariance) for p in poses]
     return types.new("vision_msgs/msg/Detection3DArray", header=header, detections=detections)
 
 
@@ -103,6 +107,7 @@ class LabelledPose:
     matrix: np.ndarray  # 4 x 4 object -> camera
     score: float
     extent: np.ndarray
+    covariance: np.ndarray  # 6 x 6, as the message carries it
 
 
 def detection3d_array_to_poses(msg: Any) -> list[LabelledPose]:
@@ -112,8 +117,12 @@ def detection3d_array_to_poses(msg: Any) -> list[LabelledPose]:
             raise MessageError(f"3D detection {index} has no class hypothesis")
         best = max(det.results, key=lambda r: float(r.hypothesis.score))
         size = det.bbox.size
+        covariance = np.asarray(best.pose.covariance, dtype=np.float64)
+        if covariance.size != 36:
+            raise MessageError(f"3D detection {index}: covariance of {covariance.size} values, 36 wanted")
         out.append(LabelledPose(str(best.hypothesis.class_id), str(det.id), pose_msg_to_matrix(best.pose.pose),
-                                float(best.hypothesis.score), np.array([size.x, size.y, size.z], dtype=np.float64)))
+                                float(best.hypothesis.score), np.array([size.x, size.y, size.z], dtype=np.float64),
+                                covariance.reshape(6, 6)))
     return out
 
 

@@ -69,6 +69,7 @@ class Harness:
         self.pub_info = self.node.create_publisher(CameraInfo, f"{NS}/camera_info", reliable)
         self.pub_odom = self.node.create_publisher(Odometry, f"{NS}/odom", reliable)
         self.pub_det = self.node.create_publisher(Detection2DArray, f"{NS}/detections", reliable)
+        self.pub_depth = self.node.create_publisher(Image, f"{NS}/depth", reliable)
         from geometry_msgs.msg import PoseStamped
         from visualization_msgs.msg import MarkerArray
 
@@ -266,10 +267,12 @@ def test_node_publishes_stamped_outputs_and_survives_bad_input(checkpoint: Path,
             h.send(i % len(h.frames), s)
         assert h.spin_until(lambda: bool(h.outputs_at(burst[-1])), timeout=30)
         assert h.spin_until(lambda: int(h.diagnostics()["skipped"]) > 0, timeout=5)
-        from videopose_ros.pose_node import NODE_STAGES
+        from videopose_ros.pose_node import ENGINE_PARTS, NODE_STAGES
 
         stages = {k: float(v) for k, v in h.diagnostics().items() if k.startswith("stage_")}
-        assert set(stages) == {f"stage_{name}_ms" for name in NODE_STAGES} and min(stages.values()) >= 0.0
+        assert set(stages) == ({f"stage_{name}_ms" for name in NODE_STAGES}
+                               | {f"stage_engine_{name}_ms" for name in ENGINE_PARTS})
+        assert min(stages.values()) >= 0.0
         assert stages["stage_engine_ms"] < float(h.diagnostics()["latency_median_ms"])
         # external detections naming a class the model does not know: that one is left out
         odd = 15 * second
@@ -530,3 +533,59 @@ def test_parameters_choose_what_is_published(checkpoint: Path, synthetic_root: P
     _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", f"classes:=[{keep}]", "-p", "per_class_topics:=false",
          "-p", "publish_tf:=false", "-p", "input_qos:=sensor_data")
     assert names == [{keep}]
+
+
+def _depth_message(h: Harness, index: int, stamp_ns: int, case: str) -> object:
+    """Frame ``index``'s depth as a message, well formed (16UC1 mm) or broken as ``case`` says."""
+    from msg_adapters.sensors import metres_to_depth_image
+    from msg_adapters.types import header
+
+    depth = h.frames[index].depth
+    stamp = header(h.types, stamp_ns, "camera_optical")
+    if case == "small":  # another size than the colour image
+        return metres_to_depth_image(h.types, depth[::2, ::2].copy(), stamp)
+    if case == "nan":
+        msg = metres_to_depth_image(h.types, depth, stamp)
+        msg.encoding, msg.step = "32FC1", 4 * depth.shape[1]
+        msg.data = np.full(depth.shape, np.nan, dtype="<f4").tobytes()
+        return msg
+    msg = metres_to_depth_image(h.types, np.zeros_like(depth) if case == "zeros" else depth, stamp)
+    if case == "encoding":
+        msg.encoding = "rgb8"
+    if case == "truncated":
+        msg.data = bytes(msg.data)[: len(msg.data) // 3]
+    return msg
+
+
+@pytest.mark.slow
+def test_node_with_depth_answers_every_frame_whatever_the_depth(checkpoint: Path, synthetic_root: Path,
+                                                               tmp_path: Path) -> None:
+    """use_depth on: a good depth image moves the estimate (depth_measured counts it), and each bad
+    one (wrong encoding, truncated, another size, all NaN, all zeros, none with the stamp) leaves the
+    frame answered with its RGB estimate and a warning that says why. Every result carries a 6 x 6
+    covariance, symmetric, positive definite, never all zero."""
+    second = 1_000_000_000
+    cases = ["good", "encoding", "truncated", "small", "nan", "zeros", "missing", "good"]
+
+    def body(h: Harness) -> None:
+        h.spin_until(lambda: h.node.count_subscribers(f"{NS}/depth") > 0)
+        for i, case in enumerate(cases):
+            stamp = 5 * second + i * second // 30
+            if case != "missing":
+                h.pub_depth.publish(_depth_message(h, i % len(h.frames), stamp, case))
+            h.send(i % len(h.frames), stamp)
+            assert h.spin_until(lambda s=stamp: bool(h.outputs_at(s))), case
+            for detection in h.outputs_at(stamp)[0].detections:
+                covariance = np.asarray(detection.results[0].pose.covariance).reshape(6, 6)
+                assert np.any(covariance != 0) and np.allclose(covariance, covariance.T)
+                assert np.all(np.linalg.eigvalsh(covariance) > 0), case
+        # the two good frames hold 12 objects; a small or hidden one may lack depth pixels of its own
+        wanted = len(h.frames[0].class_ids)
+        assert h.spin_until(lambda: int(h.diagnostics().get("depth_measured", 0)) >= wanted, timeout=5)
+
+    log = _run(checkpoint, synthetic_root, tmp_path, True, body, "-p", "use_depth:=true")
+    assert "depth image rejected: unsupported depth encoding 'rgb8'" in log
+    assert "depth image rejected:" in log and "data bytes" in log
+    assert "not registered to it" in log
+    assert "too few depth pixels" in log
+    assert "no depth image within" in log

@@ -2,7 +2,9 @@
 pairing of inputs by stamp, a worker thread, publishing). All conversion is in ``msg_adapters``,
 all inference in ``engine``.
 
-Inputs: ``image``, ``camera_info``, ``odom`` and optionally ``detections``; outputs under the
+Inputs: ``image``, ``camera_info``, ``odom`` and optionally ``detections`` and ``depth`` (with
+``use_depth``; looked up by stamp when the frame is run, never waited for long: a frame without
+its depth image keeps the RGB estimate); outputs under the
 node's name (``~/detections``, ``~/poses``, ``~/pose_<class>``, ``~/markers``, ``~/label_info``,
 ``~/overlay``), ``/tf`` and ``/diagnostics``; ``~/reset`` clears the memory. Inference runs on one
 worker thread with a one-frame slot: the newest frame replaces one still waiting, and the
@@ -50,6 +52,7 @@ from msg_adapters.sensors import (
     MessageError,
     camera_info_to_model,
     check_image_matches,
+    depth_to_metres,
     image_from_cdr,
     image_to_rgb,
     odometry_to_camera_pose,
@@ -59,7 +62,7 @@ from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.inference.engine import EncodedImage, PoseEstimator
-from videopose_ros.inference.frames import EngineConfig, EngineFrame, ObjectPose
+from videopose_ros.inference.frames import FUSION_MODES, EngineConfig, EngineFrame, ObjectPose
 from videopose_ros.inference.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 from videopose_ros.owned_thread import start_owned_thread
@@ -68,6 +71,7 @@ THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
 UNPAIRED_WAIT_S = 0.5  # the longest an image waits (wall time) for its camera_info / detections
 ODOM_WAIT_S = 0.05  # how long inference waits for odometry that lags the image
+DEPTH_WAIT_S = 0.05  # and for a depth image that lags it
 GIL_SWITCH_S = 0.0005
 RESET_WAIT_S = 5.0  # the longest ~/reset waits for the step in progress to end
 
@@ -96,6 +100,8 @@ class EarlyEncoding:
 #: frame was paired (so latency = hop + pairing + queued + odometry + engine - early + publishing);
 #: publishing.
 NODE_STAGES = ("pairing", "queued", "odometry", "engine", "early", "publish")
+#: Parts of the engine stage reported on their own (``stage_engine_<name>_ms``): what depth and fusion cost.
+ENGINE_PARTS = ("depth", "fusion")
 
 
 def _extrinsic(values: list[float]) -> np.ndarray:
@@ -135,6 +141,8 @@ class PoseNode(Node):
         self.poses = PoseBuffer(tolerance_s=p["sync_tolerance_s"])
         self.camera_infos: deque[tuple[int, object]] = deque(maxlen=30)
         self.detections: deque[tuple[int, list]] = deque(maxlen=30)
+        self.depths: deque[tuple[int, np.ndarray]] = deque(maxlen=8)
+        self.use_depth = p["use_depth"]
         self.sync_tolerance_ns = int(p["sync_tolerance_s"] * 1e9)
         self.use_detections = p["use_detections"]
         self.rectified = p["rectified"]
@@ -148,6 +156,8 @@ class PoseNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, qos)
         if self.use_detections:
             self.create_subscription(Detection2DArray, "detections", self._on_detections, qos)
+        if self.use_depth:
+            self.create_subscription(Image, "depth", self._on_depth, qos, raw=True)
 
         self.pub_detections = self.create_publisher(Detection3DArray, "~/detections", 10)
         self.pub_poses = self.create_publisher(PoseArray, "~/poses", 10)
@@ -178,11 +188,13 @@ class PoseNode(Node):
         self.latencies: deque[float] = deque(maxlen=300)
         self.process_times: deque[float] = deque(maxlen=300)
         self.stage_times: dict[str, deque[float]] = {name: deque(maxlen=300) for name in NODE_STAGES}
+        self.engine_stage_times: dict[str, deque[float]] = {name: deque(maxlen=300) for name in ENGINE_PARTS}
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"VideoPose on {p['device']} with {choice.backend} in {choice.precision} ({choice.reason}) "
             f"({'temporal' if self.engine.uses_memory else 'single-frame'} model, "
-            f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}")
+            f"{len(self.classes)} classes); ROIs from {'detections' if self.use_detections else 'the label head'}; "
+            f"depth {'on' if self.use_depth else 'off'}; fusion {p['fusion']}")
 
     # --- parameters ------------------------------------------------------------------------
 
@@ -228,6 +240,14 @@ class PoseNode(Node):
         self.declare_parameter("encode_early", True, ParameterDescriptor(
             description="while inference is idle, start an image's dense stage as soon as it arrives, before "
             "its camera_info and detections are paired with it", read_only=True))
+        self.declare_parameter("use_depth", False, ParameterDescriptor(
+            description="measure each translation in the depth topic (registered to the image: same size and "
+            "stamp, 16UC1 mm or 32FC1 m) and refine the pose by ICP; a frame without usable depth keeps the RGB "
+            "estimate", read_only=True))
+        self.declare_parameter("fusion", "static", ParameterDescriptor(
+            description="static: fuse each object's estimates in the world frame with the odometry (objects that "
+            "stand still; a moved one restarts its track); none: each frame on its own. Without odometry nothing "
+            "is fused", read_only=True))
         self.declare_parameter("per_class_topics", True, ParameterDescriptor(
             description="publish ~/pose_<class> for each class", read_only=True))
         self.declare_parameter("publish_tf", True, ParameterDescriptor(description="publish /tf", read_only=True))
@@ -238,12 +258,14 @@ class PoseNode(Node):
         p = {name: self.get_parameter(name).value for name in (
             "checkpoint", "device", "backend", "precision", "threads", "warm_up_objects", "classes", "min_score",
             "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
-            "encode_early", "per_class_topics", "publish_tf", "publish_overlay")}
+            "encode_early", "use_depth", "fusion", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         try:  # auto resolved here, where a bad name is refused
             p["backend_choice"] = choose_backend(p["backend"], p["precision"], p["device"])
         except ValueError as exc:
             raise ValueError(f"parameter {exc}") from exc
+        if p["fusion"] not in FUSION_MODES:
+            raise ValueError(f"parameter fusion must be one of {', '.join(FUSION_MODES)}, got {p['fusion']!r}")
         if p["input_qos"] not in ("sensor_data", "reliable"):
             raise ValueError(f"parameter input_qos must be sensor_data or reliable, got {p['input_qos']!r}")
         extrinsic = list(p["odom_extrinsic"])
@@ -274,6 +296,29 @@ class PoseNode(Node):
             self.poses.add(stamp_ns(msg.header) / 1e9, odometry_to_camera_pose(msg, self.odom_extrinsic))
         except (MessageError, ValueError) as exc:
             self._warn("odometry", f"odometry rejected: {exc}")
+
+    def _on_depth(self, raw: bytes) -> None:
+        try:
+            msg = image_from_cdr(raw)
+            self.depths.append((stamp_ns(msg.header), depth_to_metres(msg)))
+        except MessageError as exc:
+            self._warn("depth", f"depth image rejected: {exc}")
+
+    def _depth_at(self, stamp: float) -> np.ndarray | None:
+        """The depth image with this stamp (within sync_tolerance_s); one lagging the colour image
+        is waited for briefly. None: the frame keeps the RGB estimate, with a throttled warning."""
+        stamp_ns_ = round(stamp * 1e9)
+        deadline = time.monotonic() + DEPTH_WAIT_S
+        while True:
+            found = self._match(self.depths, stamp_ns_) if self.depths else None
+            newest = self.depths[-1][0] if self.depths else -1
+            if found is not None or time.monotonic() > deadline or newest >= stamp_ns_:
+                break
+            time.sleep(0.002)
+        if found is None:
+            self._warn("no depth", f"no depth image within {self.sync_tolerance_ns / 1e6:.0f} ms of the image at "
+                       f"{stamp:.3f} s: its objects keep the RGB estimate")
+        return found
 
     def _on_detections(self, msg: Detection2DArray) -> None:
         try:
@@ -359,7 +404,8 @@ class PoseNode(Node):
     def _load_engine(p: dict) -> PoseEstimator:
         choice = p["backend_choice"]
         engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
-                                               config=EngineConfig(min_score=p["min_score"], max_gap_s=p["max_gap_s"]),
+                                               config=EngineConfig(min_score=p["min_score"], max_gap_s=p["max_gap_s"],
+                                                                   use_depth=p["use_depth"], fusion=p["fusion"]),
                                                backend=choice.backend, precision=choice.precision,
                                                threads=p["threads"] or None)
         engine.warm_up(p["warm_up_objects"])
@@ -409,6 +455,8 @@ class PoseNode(Node):
         try:
             start = time.monotonic()
             pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
+            if self.use_depth:
+                pending.frame.depth = self._depth_at(pending.frame.stamp)
             looked_up = time.monotonic()
             poses = self.engine.step(pending.frame, early.encoded if early else None)
             inferred = time.monotonic()
@@ -421,12 +469,17 @@ class PoseNode(Node):
                                                    looked_up - start, engine, ran_early, done - inferred),
                                      strict=True):
                 self.stage_times[name].append(seconds)
+            for name in ENGINE_PARTS:
+                self.engine_stage_times[name].append(self.engine.timings.get(name, 0.0))
             self.process_times.append(done - start)
             self.latencies.append(done - pending.received)
             self.stats["processed"] += 1
             if pending.frame.camera_pose is None:
                 self.stats["without_odometry"] += 1
                 self._warn("no odometry", "no odometry at the image stamp: the memory moves with identity motion")
+            for note in self.engine.depth_notes:
+                self._warn(f"depth: {note.split(':')[0]}", f"depth stage at {pending.frame.stamp:.3f} s: {note}; "
+                           "the RGB estimate is kept")
             for name, count in self.engine.stats.unknown_classes.items():
                 self._warn(f"unknown {name}", f"detections name an unknown class {name!r} ({count} so far)")
         except Exception as exc:
@@ -496,6 +549,12 @@ class PoseNode(Node):
             "latency_p95_ms": f"{1000 * latency[int(0.95 * (len(latency) - 1))]:.1f}" if latency else "n/a",
             "warp_uses_odometry": str(len(self.poses) > 0 and self.stats["without_odometry"] < self.stats["processed"]),
             "memory_resets": str(sum(self.engine.stats.resets.values())),
+            "depth_measured": str(self.engine.stats.depth_measured),
+            "depth_fallbacks": str(sum(self.engine.stats.depth_fallbacks.values())),
+            "fusion_outliers": str(self.engine.stats.fusion_outliers),
+            "fusion_restarts": str(self.engine.stats.fusion_restarts),
+            **{f"stage_engine_{name}_ms": f"{1000 * statistics.median(times):.2f}" if times else "n/a"
+               for name, times in ((n, list(t)) for n, t in self.engine_stage_times.items())},
             **{f"stage_{name}_ms": f"{1000 * statistics.median(times):.2f}" if times else "n/a"
                for name, times in stage_times.items()},
         }
