@@ -302,7 +302,7 @@ class PoseNode(Node):
             msg = image_from_cdr(raw)
             self.depths.append((stamp_ns(msg.header), depth_to_metres(msg)))
         except MessageError as exc:
-            self._warn("depth", f"depth image rejected: {exc}")
+            self._warn(f"depth: {str(exc)[:40]}", f"depth image rejected: {exc}")
 
     def _depth_at(self, stamp: float) -> np.ndarray | None:
         """The depth image with this stamp (within sync_tolerance_s); one lagging the colour image
