@@ -24,7 +24,7 @@ def _depth_message(values: np.ndarray, encoding: str, big_endian: bool, padding:
     """An Image as a driver would send it: ``values`` (H x W) in the encoding's unit and byte order,
     each row followed by ``padding`` bytes."""
     height, width = values.shape
-    dtype = np.dtype(("u2" if encoding == "16UC1" else "f4")).newbyteorder(">" if big_endian else "<")
+    dtype = np.dtype("u2" if encoding == "16UC1" else "f4").newbyteorder(">" if big_endian else "<")
     rows = values.astype(dtype).view(np.uint8).reshape(height, -1)
     padded = np.concatenate([rows, np.full((height, padding), 0xAB, np.uint8)], axis=1)
     return SimpleNamespace(height=height, width=width, step=padded.shape[1], encoding=encoding,

@@ -19,7 +19,8 @@ def _synth(args: argparse.Namespace) -> None:
     from videopose_ros.data.synthetic import SynthConfig, generate_dataset
 
     config = SynthConfig(
-        sequences=args.sequences, frames=args.frames, seed=args.seed, width=args.width, height=args.height
+        sequences=args.sequences, frames=args.frames, seed=args.seed, width=args.width, height=args.height,
+        moving_object=args.moving_object,
     )
     summary = generate_dataset(args.out, config, progress=not args.quiet, workers=args.workers)
     print(summary.format())
@@ -325,6 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--width", type=_positive, default=640, help="image width (default 640)")
     synth.add_argument("--height", type=_positive, default=480, help="image height (default 480)")
     synth.add_argument("--workers", type=_positive, default=None, help="processes (default: one per core)")
+    synth.add_argument("--moving-object", action="store_true",
+                       help="push one object of each sequence across the table (from a third to half of the "
+                       "sequence), then leave it still: for testing the fusion's gating")
     synth.add_argument("--quiet", action="store_true", help="no progress bar")
     synth.set_defaults(run=_synth)
 

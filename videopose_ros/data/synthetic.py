@@ -10,6 +10,7 @@ frame without rendering the ones before it.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import multiprocessing
 import os
@@ -56,6 +57,7 @@ class SynthConfig:
     max_objects: int = 8
     noise_sigma: float = 2.0 / 255.0
     keyframe_step: int = 5
+    moving_object: bool = False  # one object is pushed across the table during the sequence, then left still
 
 
 @dataclass
@@ -86,6 +88,9 @@ class SyntheticSequence:
         self._path = _CameraPath(rng, config.frames)
         self._light = _LightPath(rng)
         self.renderer = Renderer(self.K, config.width, config.height, TableTexture(rng))
+        # drawn last, from a stream of its own, so that every other draw is the same with or without it
+        self.push = _Push(np.random.default_rng([config.seed, index, 2]), config.frames) if (
+            config.moving_object and self.objects) else None
 
     @property
     def name(self) -> str:
@@ -94,14 +99,23 @@ class SyntheticSequence:
     def camera_pose(self, frame: int) -> np.ndarray:
         return self._path.world_to_cam(frame)
 
+    def objects_at(self, frame: int) -> list[SceneObject]:
+        """The scene at ``frame``: every object where it was placed, but the pushed one on its way."""
+        if self.push is None:
+            return self.objects
+        moved = self.objects[0]
+        offset = make_pose(np.eye(3), self.push.offset(frame))
+        return [dataclasses.replace(moved, object_to_world=compose(offset, moved.object_to_world)), *self.objects[1:]]
+
     def frame(self, frame: int) -> SyntheticFrame:
         world_to_cam = self.camera_pose(frame)
         lighting = self._light.at(frame, world_to_cam)
         rng = np.random.default_rng([self.config.seed, self.index, frame, 1])
-        out = self.renderer.render(self.objects, world_to_cam, lighting, self.config.noise_sigma, rng)
+        objects = self.objects_at(frame)
+        out = self.renderer.render(objects, world_to_cam, lighting, self.config.noise_sigma, rng)
         listed = np.flatnonzero(out.visible_pixels > 0)
-        poses = np.array([compose(world_to_cam, self.objects[k].object_to_world) for k in listed]).reshape(-1, 4, 4)
-        class_ids = np.array([self.objects[k].class_id for k in listed], dtype=np.int64)
+        poses = np.array([compose(world_to_cam, objects[k].object_to_world) for k in listed]).reshape(-1, 4, 4)
+        class_ids = np.array([objects[k].class_id for k in listed], dtype=np.int64)
         centers = project(poses[:, :3, 3][:, None, :], self.K)[:, 0, :] if len(listed) else np.zeros((0, 2))
         boxes = out.extents[listed].reshape(-1, 4)
         depth_raw = np.rint(out.depth * FACTOR_DEPTH)
@@ -154,6 +168,21 @@ def _place_objects(rng: np.random.Generator, config: SynthConfig) -> list[SceneO
         position = np.array([xy[0], xy[1], -pts[:, 2].min()])
         objects.append(SceneObject(int(class_index) + 1, shape, make_pose(R, position)))
     return objects
+
+
+class _Push:
+    """The first object pushed 12-18 cm across the table, along a straight line away from the
+    table's centre, between a third and a half of the sequence (smoothly started and stopped),
+    then left still."""
+
+    def __init__(self, rng: np.random.Generator, frames: int) -> None:
+        self.start, self.stop = frames // 3, max(frames // 3 + 1, frames // 2)
+        angle = rng.uniform(0, 2 * np.pi)
+        self.vector = rng.uniform(0.12, 0.18) * np.array([np.cos(angle), np.sin(angle), 0.0])
+
+    def offset(self, frame: int) -> np.ndarray:
+        s = np.clip((frame - self.start) / (self.stop - self.start), 0.0, 1.0)
+        return self.vector * (3 * s**2 - 2 * s**3)
 
 
 class _CameraPath:
