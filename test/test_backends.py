@@ -233,3 +233,28 @@ def test_export_command_writes_a_folder_the_backends_open(tmp_path: Path, capsys
         main(["export", "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "x")])
     assert exit_info.value.code == 2
     assert "missing.pt: no such file" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def object_branch_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The CPU configuration with the object branch and the 6D rotation, random weights."""
+    from videopose_ros.model import CPU
+
+    torch.manual_seed(3)
+    _, classes, _ = load_checkpoint()
+    model = VideoPose(dataclasses.replace(CPU, object_crop=56, rotation_form="6d"))
+    torch.nn.init.normal_(model.heads.rot_out.weight, std=0.05)  # rotations that depend on the features
+    path = tmp_path_factory.mktemp("object_branch") / "object_branch.pt"
+    save_checkpoint(path, model, classes)
+    return path
+
+
+@pytest.mark.parametrize("backend", ["onnxruntime", "openvino"])
+def test_the_object_branch_exports_and_streams_as_eager_torch(backend: str, object_branch_checkpoint: Path,
+                                                              frames: list[EngineFrame], tmp_path: Path) -> None:
+    exported = export_for_checkpoint(object_branch_checkpoint, cache=tmp_path / "cache")
+    assert "image" in exported.manifest["graphs"]["objects"]["inputs"]
+    eager_run = _stream(PoseEstimator.from_checkpoint(object_branch_checkpoint, backend="torch"), frames)
+    engine = PoseEstimator.from_checkpoint(exported.folder, backend=backend)
+    dt, dr = _largest_differences(_stream(engine, frames), eager_run)
+    assert dt <= POSITION_TOLERANCE_M and dr <= ROTATION_TOLERANCE_RAD

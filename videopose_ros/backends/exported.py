@@ -51,7 +51,7 @@ class ExportedBackend(ABC):
 
     def encode(self, image: torch.Tensor) -> FrameMaps:
         out = self._run("dense", {"image": _array(image)})
-        return FrameMaps(*(torch.from_numpy(out[name]) for name in DENSE_OUTPUTS))
+        return FrameMaps(*(torch.from_numpy(out[name]) for name in DENSE_OUTPUTS), image=image)
 
     def objects(self, maps: FrameMaps, rois: Rois, K: torch.Tensor, camera_pose: torch.Tensor,
                 state: TemporalState | None) -> tuple[PoseOutput, TemporalState]:
@@ -62,6 +62,8 @@ class ExportedBackend(ABC):
             "depth_coarse": _array(maps.depth_coarse), "boxes": boxes,
             "class_ids": _array(rois.class_ids, np.int64), "K": _array(K), "camera_pose": _array(camera_pose),
         }
+        if self.config.object_crop:
+            feeds["image"] = _array(maps.image)
         if self.has_memory:
             if state is None or state.memory is None:  # no history: zero memory, as eager torch
                 cfg = self.config

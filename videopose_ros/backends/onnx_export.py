@@ -38,6 +38,7 @@ FORMAT = "videopose-onnx-1"
 DEFAULT_OPSET = 18  # GridSample (16) and Einsum (12) are in; onnxruntime and OpenVINO read 18
 DENSE_OUTPUTS = ("depth", "label_logits", "conv5", "depth_features", "depth_coarse")
 FRAME_INPUTS = ("conv5", "depth_features", "depth_coarse", "boxes", "class_ids", "K", "camera_pose")
+IMAGE_INPUT = "image"  # an input of objects.onnx too when the model has the object branch
 MEMORY_INPUTS = ("memory", "prev_boxes", "prev_camera_pose")
 PER_ROI_INPUTS = ("boxes", "class_ids", *MEMORY_INPUTS)  # one row per ROI: the dynamic axis
 POSE_OUTPUTS = ("quaternion", "translation", "center", "tz")
@@ -61,6 +62,12 @@ class DenseGraph(nn.Module):
         return maps.depth, maps.label_logits, maps.conv5, maps.depth_features, maps.depth_coarse
 
 
+def frame_inputs(config: ModelConfig) -> tuple[str, ...]:
+    """The per-frame inputs of objects.onnx: the maps, the image where the object branch crops it,
+    the ROIs and the camera."""
+    return (*FRAME_INPUTS[:3], IMAGE_INPUT, *FRAME_INPUTS[3:]) if config.object_crop else FRAME_INPUTS
+
+
 class ObjectGraph(nn.Module):
     """``VideoPose.temporal_step`` for the ROIs of one image, memory in and out as tensors."""
 
@@ -68,11 +75,15 @@ class ObjectGraph(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, conv5: torch.Tensor, depth_features: torch.Tensor, depth_coarse: torch.Tensor,
-                boxes: torch.Tensor, class_ids: torch.Tensor, K: torch.Tensor, camera_pose: torch.Tensor,
-                *previous: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """``frame_inputs(config)`` in order, then, for temporal models, ``MEMORY_INPUTS``."""
+        image = None
+        if self.model.config.object_crop:
+            conv5, depth_features, depth_coarse, image, boxes, class_ids, K, camera_pose, *previous = inputs
+        else:
+            conv5, depth_features, depth_coarse, boxes, class_ids, K, camera_pose, *previous = inputs
         # the full-size maps are not read by the per-object part
-        maps = FrameMaps(depth_coarse, depth_coarse, conv5, depth_features, depth_coarse)
+        maps = FrameMaps(depth_coarse, depth_coarse, conv5, depth_features, depth_coarse, image)
         rois = Rois(boxes, torch.zeros_like(class_ids), class_ids)
         state = TemporalState(*previous) if previous else None
         pose, new_state = self.model.temporal_step(maps, rois, K, camera_pose, state)
@@ -131,7 +142,9 @@ def _example_inputs(model: VideoPose, rois: int = 2) -> tuple[torch.Tensor, tupl
     f = 1066.778 * w / 640.0
     K = torch.tensor([[[f, 0.0, w / 2], [0.0, f, h / 2], [0.0, 0.0, 1.0]]])
     pose = torch.eye(4)[None]
-    frame = (maps.conv5.clone(), maps.depth_features.clone(), maps.depth_coarse.clone(), boxes, class_ids, K, pose)
+    image_input = (image.clone(),) if cfg.object_crop else ()
+    frame = (maps.conv5.clone(), maps.depth_features.clone(), maps.depth_coarse.clone(), *image_input, boxes,
+             class_ids, K, pose)
     if not model.temporal.has_memory:
         return image, frame
     memory = torch.rand(rois, cfg.memory_channels, cfg.roi_size, cfg.roi_size, generator=generator)
@@ -151,13 +164,15 @@ def export_onnx(model: VideoPose, classes: Sequence[str], out_dir: str | Path, o
     net = copy.deepcopy(model).cpu().float().eval()
     net.encoder.fuse_batchnorm()
     image, object_inputs = _example_inputs(net)
-    object_names = FRAME_INPUTS + (MEMORY_INPUTS if net.temporal.has_memory else ())
+    object_names = frame_inputs(net.config) + (MEMORY_INPUTS if net.temporal.has_memory else ())
     output_names = POSE_OUTPUTS + ((MEMORY_OUTPUT,) if net.temporal.has_memory else ())
     rows = torch.export.Dim("rois", min=1, max=MAX_ROIS)
-    dynamic = {"conv5": None, "depth_features": None, "depth_coarse": None, "boxes": {0: rows},
-               "class_ids": {0: rows}, "K": None, "camera_pose": None}
+    per_frame = {"conv5": None, "depth_features": None, "depth_coarse": None, IMAGE_INPUT: None,
+                 "boxes": {0: rows}, "class_ids": {0: rows}, "K": None, "camera_pose": None}
+    dynamic = [per_frame[name] for name in frame_inputs(net.config)]
     if net.temporal.has_memory:
-        dynamic["previous"] = ({0: rows}, {0: rows}, {0: rows})
+        dynamic += [{0: rows}, {0: rows}, {0: rows}]
+    dynamic = {"inputs": tuple(dynamic)}
     with torch.no_grad(), _quiet_exporter():
         dense_outputs = DenseGraph(net)(image)
         torch.onnx.export(DenseGraph(net), (image,), str(out / "dense.onnx"), input_names=["image"],

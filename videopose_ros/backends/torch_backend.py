@@ -59,7 +59,7 @@ class TorchBackend:
         if self.precision == "float32":
             return maps
         return FrameMaps(maps.depth.float(), maps.label_logits.float(), maps.conv5.float(),
-                         maps.depth_features.float(), maps.depth_coarse.float())
+                         maps.depth_features.float(), maps.depth_coarse.float(), image)
 
     @torch.inference_mode()
     def objects(self, maps: FrameMaps, rois: Rois, K: torch.Tensor, camera_pose: torch.Tensor,

@@ -2,7 +2,7 @@
 
 Each output bin averages ``sampling_ratio`` x ``sampling_ratio`` bilinear samples. Bilinear
 interpolation on a grid is separable, so for every ROI the samples are gathered with two small
-interpolation matrices, ``Wy`` (rows) and ``Wx`` (columns): ``out = Wy @ F @ Wx^T``. That is
+interpolation matrices, ``Wy`` (rows) and ``Wx`` (columns): ``out = (Wy @ F) @ Wx^T``. That is
 exact, differentiable in the features, and fast for the few ROIs of a frame.
 
 Sampling rules (as torchvision / Detectron2): with ``aligned=True`` box corners are shifted by
@@ -64,6 +64,9 @@ def roi_align(
     xs = x1[:, None] + steps_x[None, :] * (roi_w / out_w)[:, None]
     wy = _interpolation_weights(ys, height)  # (R, out_h * s, H)
     wx = _interpolation_weights(xs, width)  # (R, out_w * s, W)
-    samples = torch.einsum("rih,rchw,rjw->rcij", wy, features[batch_index.long()], wx)
+    # two batched matrix products, rows then columns: an einsum over all three is evaluated by some
+    # ONNX runtimes as one (i, h, w, j) outer product, 3 GB per ROI for a crop of a 320x240 image
+    rows = torch.matmul(wy[:, None], features[batch_index.long()])  # (R, C, out_h * s, W)
+    samples = torch.matmul(rows, wx[:, None].transpose(-1, -2))  # (R, C, out_h * s, out_w * s)
     pooled = samples.reshape(-1, channels, out_h, sampling_ratio, out_w, sampling_ratio)
     return pooled.mean(dim=(3, 5))

@@ -1,0 +1,74 @@
+"""The depth / fusion ablation the README reports: every combination of the engine's stages after
+the network (network alone, + fusion, + depth, + both) on held-out synthetic sets, with
+ground-truth and label-head boxes, for a checkpoint and for the trivial baseline (the untrained
+CPU model: each object at its box centre at a constant depth) run the same way.
+
+    .venv/bin/python scripts/evaluate_stages.py out/data/test13 out/data/test14 --out docs/results/stages
+
+Each set is scored on every frame of every sequence (``image_sets/all.txt`` is written so).
+Writes ``stages.json`` (every report) and ``stages.md`` (the table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from videopose_ros.data.ycb_video import list_frames, load_classes
+from videopose_ros.evaluate import evaluate_dataset
+from videopose_ros.model import CPU, VideoPose
+from videopose_ros.model.checkpoint import load_checkpoint
+from videopose_ros.weights import default_checkpoint
+
+STAGES = {"network alone": (False, "none"), "+ fusion": (False, "static"), "+ depth": (True, "none"),
+          "+ depth + fusion": (True, "static")}
+
+
+def every_frame(root: Path) -> None:
+    sequences = sorted(p.name for p in (root / "data").iterdir() if p.is_dir())
+    frames = [f for s in sequences for f in list_frames(root, s)]
+    (root / "image_sets" / "all.txt").write_text("".join(f + "\n" for f in frames))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", nargs="+", help="held-out dataset roots (seeds never used in training)")
+    parser.add_argument("--checkpoint", help="default: the shipped temporal model")
+    parser.add_argument("--out", default="docs/results/stages")
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = args.checkpoint or default_checkpoint()
+    torch.manual_seed(0)
+    models = {"trained": load_checkpoint(checkpoint)[0], "baseline": VideoPose(CPU)}
+    reports: dict[str, dict] = {}
+    lines = ["| set | boxes | model | stages | ADD | ADD-S | <2cm | rotation median (deg) | translation median (cm) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for data in map(Path, args.data):
+        every_frame(data)
+        classes = load_classes(data)
+        for boxes in ("gt", "predicted"):
+            for model_name, model in models.items():
+                if model_name == "baseline" and boxes == "predicted":
+                    continue  # an untrained label head proposes nothing to score
+                for stage, (depth, fusion) in STAGES.items():
+                    report = evaluate_dataset(model, classes, data, split="all", boxes=boxes, progress=False,
+                                              use_depth=depth, fusion=fusion).to_dict()
+                    reports[f"{data.name} / {boxes} / {model_name} / {stage}"] = report
+                    row = report["ALL"]
+                    lines.append(f"| {data.name} | {boxes} | {model_name} | {stage} | {row['ADD']:.1f} | "
+                                 f"{row['ADD-S']:.1f} | {row['<2cm']:.1f} | {report.get('rotation_median_deg', 0):.0f} "
+                                 f"| {report.get('translation_median_cm', 0):.2f} |")
+                    print(lines[-1], flush=True)
+    (out / "stages.json").write_text(json.dumps({"checkpoint": str(checkpoint), "reports": reports}, indent=2))
+    (out / "stages.md").write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
