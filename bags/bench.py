@@ -99,7 +99,8 @@ def _median(values: list[float]) -> float:
 
 
 def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
-               backend: str = "torch", precision: str = "float32") -> dict:
+               backend: str = "torch", precision: str = "float32", use_depth: bool = False,
+               fusion: str = "static") -> dict:
     """The node end to end on a bag played at its recorded rate (frames/s out, latency from image
     publication to the node's publication of the poses, and to their arrival one hop further; see
     ``bags.live.latency_summary``), against, in one run: the transport floor (the same bag into
@@ -107,25 +108,28 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     backend, timed back to back and fed at the bag's rate with the node's newest-frame-wins policy
     (an engine that waits between frames runs slower on this machine, and at a high rate a frame
     waits for the previous one, so the paced latency is the like-for-like one). The player reads
-    the bag before playback, so that decompressing it takes no CPU from the node while it runs."""
+    the bag before playback, so that decompressing it takes no CPU from the node while it runs.
+    ``use_depth`` and ``fusion`` are the node's parameters (and the engine's settings) of that name."""
     import torch
 
     from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
     from bags.reader import read_frames
     from videopose_ros.inference.engine import PoseEstimator
+    from videopose_ros.inference.frames import EngineConfig
     from videopose_ros.machine import machine_info
 
-    frames = list(read_frames(bag))
+    frames = list(read_frames(bag, depth=use_depth))
     if len(frames) < 2:
         raise ValueError(f"{bag}: bench --node needs a bag of at least 2 frames, it has {len(frames)}")
     inputs = [frame.engine_input(boxes) for frame in frames]
     due_s = [(frame.stamp_ns - frames[0].stamp_ns) / 1e9 / rate for frame in frames]
-    engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision)  # exports first
+    engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision,  # exports first
+                                           config=EngineConfig(use_depth=use_depth, fusion=fusion))
     _engine_pass(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
     engine.backend.wait_until_compiled()
     floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE, preload=True))
-    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, parameters={"backend": backend, "precision": precision},
-                   preload=True)
+    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, preload=True,
+                   parameters={"backend": backend, "precision": precision, "use_depth": use_depth, "fusion": fusion})
     node = latency_summary(run)
     back_to_back, paced, stages = EnginePass(), EnginePass(), {}
     for _ in range(2):  # alternated, so that a slow spell of the machine touches both alike
@@ -138,6 +142,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     return {
         "machine": machine_info(),
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "boxes": boxes,
+        "use_depth": use_depth, "fusion": fusion,
         "frames": len(frames), "player": "preloaded",
         "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},

@@ -48,7 +48,8 @@ def _bench(args: argparse.Namespace) -> None:
         from bags.bench import bench_convert, bench_node
 
         report = ({"node": bench_node(args.node, args.checkpoint, boxes=args.boxes, rate=args.rate,
-                                      backend=args.backend, precision=args.precision)} if args.node else
+                                      backend=args.backend, precision=args.precision, use_depth=args.depth,
+                                      fusion=args.fusion)} if args.node else
                   {"convert": bench_convert(args.convert, repeats=args.repeats)})
         text = json.dumps(report, indent=2)
         print(text)
@@ -105,14 +106,15 @@ def _error_line(report: dict) -> str:
     return "median errors: " + ", ".join(parts) if parts else "median errors: no matched object"
 
 
-def _add_stage_arguments(parser: argparse.ArgumentParser) -> None:
+def _add_stage_arguments(parser: argparse.ArgumentParser, fusion: str = "none", table: bool = True) -> None:
     """--depth and --fusion: the engine's stages after the network, as pose_node's parameters."""
     parser.add_argument("--depth", action="store_true",
                         help="measure each translation in the depth image and refine with ICP (pose_node's use_depth)")
-    parser.add_argument("--fusion", choices=FUSION_MODES, default="none",
+    parser.add_argument("--fusion", choices=FUSION_MODES, default=fusion,
                         help="static: fuse each track in the world frame with the camera poses (pose_node's default); "
-                        "default none: the network alone, as the paper scores it")
-    parser.add_argument("--all-classes", action="store_true", help="print a row for every class, seen or not")
+                        f"none: each frame alone, as the paper scores it (default {fusion})")
+    if table:
+        parser.add_argument("--all-classes", action="store_true", help="print a row for every class, seen or not")
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -466,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "the label head as the node does without a detector")
     bench.add_argument("--checkpoint", help="--node: model checkpoint (default: the shipped temporal model)")
     bench.add_argument("--rate", type=float, default=1.0, help="--node: playback speed factor (default 1)")
+    _add_stage_arguments(bench, fusion="static", table=False)
     bench.add_argument("--backends", nargs="*", metavar="BACKEND[:PRECISION]",
                        help="instead: the engine's whole step on 640x480 frames per backend, side by side, with "
                        "the ratio to eager torch (default: torch torch:bfloat16 onnxruntime openvino "
