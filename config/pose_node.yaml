@@ -19,6 +19,8 @@
     input_qos: sensor_data     # sensor_data (best effort) or reliable
     rectified: false           # rectified images: intrinsics from camera_info P instead of K
     use_detections: false      # ROIs from the detections topic (vision_msgs/Detection2DArray) instead of the label head
+    use_depth: false           # measure each translation in the depth topic (registered: same size and stamp) + ICP
+    fusion: static             # static: fuse each object in the world frame with the odometry; none: frame by frame
     encode_early: true         # while inference is idle, an image's dense stage starts on arrival, before it is paired
     per_class_topics: true     # ~/pose_<class_name> (geometry_msgs/PoseStamped)
     publish_tf: true           # camera optical frame -> <class_name>_<track id> on /tf

@@ -18,9 +18,10 @@ from bags import topics
 from bags.convert import convert_dataset, convert_sequence
 from bags.reader import BagError, read_frames
 from bags.replay import regressions, replay
-from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, read_image_set
+from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points, read_image_set
 from videopose_ros.evaluate import evaluate_dataset
 from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineConfig
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 
@@ -130,16 +131,28 @@ def test_an_unreadable_frame_fails_its_sequence_and_leaves_no_bag(synthetic_root
 
 def test_replay_gives_the_table_of_eval_on_the_same_sequence(synthetic_root: Path, bags_dir: Path,
                                                             tiny_checkpoint: Path) -> None:
+    """The same engine stages give the same table from the bag and from the dataset: exactly for the
+    network and fusion, class by class; with depth, the ALL row within 1 AUC point and the median
+    translation within 3 mm, since the bag stores depth in whole millimetres (REP 118's 16UC1) and
+    the dataset in tenths of a millimetre."""
     val = sorted({f.split("/")[0] for f in read_image_set(synthetic_root, "val")})
     assert val == ["0001"]  # the split covers all frames of this sequence
-    for boxes in ("gt", "predicted"):
-        engine = PoseEstimator.from_checkpoint(tiny_checkpoint)
+    model, classes, _ = load_checkpoint(tiny_checkpoint)
+    points = {name: load_model_points(synthetic_root, name) for name in classes}
+    for boxes, depth, fusion, tolerance in (("gt", False, "none", 1e-6), ("predicted", False, "none", 1e-6),
+                                            ("gt", False, "static", 1e-6), ("gt", True, "static", 1.0)):
+        engine = PoseEstimator.from_checkpoint(tiny_checkpoint, config=EngineConfig(use_depth=depth, fusion=fusion),
+                                               model_points=points)
         replayed = replay([bags_dir / "0001" / "0001.mcap"], engine, boxes=boxes, progress=False)
-        model, classes, _ = load_checkpoint(tiny_checkpoint)
-        evaluated = evaluate_dataset(model, classes, synthetic_root, split="val", boxes=boxes, progress=False).to_dict()
-        for name, row in evaluated["classes"].items():
+        evaluated = evaluate_dataset(model, classes, synthetic_root, split="val", boxes=boxes, progress=False,
+                                     use_depth=depth, fusion=fusion).to_dict()
+        rows = {"ALL": evaluated["ALL"]} if depth else evaluated["classes"]
+        for name, row in rows.items():
+            got = replayed["ALL"] if name == "ALL" else replayed["classes"][name]
             for column in ("ADD", "ADD-S", "ADD(-S)", "<2cm", "count"):
-                assert replayed["classes"][name][column] == pytest.approx(row[column], abs=1e-6), (boxes, name)
+                assert got[column] == pytest.approx(row[column], abs=tolerance), (boxes, depth, fusion, name)
+        if depth:
+            assert abs(replayed["translation_median_cm"] - evaluated["translation_median_cm"]) < 0.3
         assert replayed["ALL"]["count"] > 0 and 0 < replayed["engine_share"] <= 1
 
 

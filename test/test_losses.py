@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
@@ -82,10 +83,33 @@ def test_quaternion_regulariser_and_inner_product() -> None:
 
 
 def test_total_is_the_weighted_sum() -> None:
-    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)))
-    assert terms.total().item() == 15.0  # the paper's five terms; translation weighs 0 by default
+    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0)))
+    assert terms.total().item() == 15.0  # the paper's five terms; the others weigh 0 by default
     assert terms.total(L.LossWeights(depth=0.0, pose=10.0, translation=0.5)).item() == 2 + 30 + 4 + 5 + 3
+    weights = L.LossWeights(depth=0.0, label=0.0, pose=0.0, reg=0.0, inner_prod=0.0, rotation_points=1.0,
+                            log_tz=0.2, center=0.1)
+    assert terms.total(weights).item() == pytest.approx(7 + 0.2 * 8 + 0.1 * 9)
     assert terms.as_floats()["inner_prod"] == 5.0 and terms.as_floats()["translation"] == 6.0
+
+
+def test_rotation_points_loss_is_the_mean_point_distance_under_the_rotations_alone() -> None:
+    """A quarter turn about z moves a point at radius r by r * sqrt(2); translation is left out."""
+    from videopose_ros.geometry import matrix_to_quat
+
+    quarter = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    q_est = matrix_to_quat(quarter)[None]
+    q_gt = torch.tensor([[1.0, 0.0, 0.0, 0.0]])
+    points = torch.tensor([[[0.1, 0.0, 0.0], [0.0, 0.2, 0.0]]])
+    got = L.rotation_points_loss(q_est, q_gt, points, torch.tensor([False]))
+    torch.testing.assert_close(got, torch.tensor((0.1 + 0.2) * 2**0.5 / 2))
+
+
+def test_log_tz_and_centre_losses_are_scale_free() -> None:
+    tz_gt = torch.tensor([0.5, 2.0])
+    torch.testing.assert_close(L.log_tz_loss(tz_gt * 1.1, tz_gt), torch.log(torch.tensor(1.1)).expand(1)[0])
+    centre = torch.tensor([[100.0, 50.0]])
+    torch.testing.assert_close(L.center_loss(centre + torch.tensor([[3.0, 4.0]]), centre, torch.tensor([70.0])),
+                               torch.tensor(0.1))
 
 
 def test_translation_loss_is_the_mean_l1_distance() -> None:

@@ -89,7 +89,10 @@ def test_results_table_layout_and_symmetric_choice() -> None:
     assert everything["<2cm"] == pytest.approx(50.0)
     markdown = table.to_markdown().splitlines()
     assert markdown[0].startswith("| object | ADD | ADD-S | ADD(-S) | <2cm |")
-    assert [line.split("|")[1].strip() for line in markdown[2:]] == [
+    # the classes that occur, then ALL; every class with all_classes
+    assert [line.split("|")[1].strip() for line in markdown[2:]] == ["002_master_chef_can", "024_bowl", "ALL"]
+    every = table.to_markdown(all_classes=True).splitlines()
+    assert [line.split("|")[1].strip() for line in every[2:]] == [
         "002_master_chef_can", "024_bowl", "011_banana", "ALL"
     ]
     rows = table.to_csv().splitlines()

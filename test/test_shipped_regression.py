@@ -1,5 +1,6 @@
 """Regression of the shipped temporal checkpoint: a fixed synthetic sequence, evaluated directly
-and through convert -> replay, gives the committed baselines (within ``TOLERANCE``)."""
+and through convert -> replay, gives the committed baselines (within ``TOLERANCE``), for the
+network alone and with each of the depth and fusion stages."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ import pytest
 
 from bags.convert import convert_sequence
 from bags.replay import regressions, replay
-from test.shipped_fixture import EVAL_BASELINE, REGRESSION_DATA, REPLAY_BASELINE, SPLIT, TOLERANCE
+from test.shipped_fixture import REGRESSION_DATA, SPLIT, STAGES, TOLERANCE, baseline_path
 from videopose_ros.data.synthetic import generate_dataset
-from videopose_ros.data.ycb_video import read_image_set
+from videopose_ros.data.ycb_video import load_classes, load_model_points, read_image_set
 from videopose_ros.evaluate import evaluate_dataset
 from videopose_ros.inference.engine import PoseEstimator
+from videopose_ros.inference.frames import EngineConfig
 from videopose_ros.model.checkpoint import load_checkpoint
 from videopose_ros.weights import SINGLE_FRAME, TEMPORAL, WEIGHTS_DIR
 
@@ -43,19 +45,26 @@ def test_both_checkpoints_ship_small_and_load() -> None:
     assert "single" in SINGLE_FRAME and "single" not in TEMPORAL
 
 
-def test_eval_of_the_shipped_model_matches_its_baseline(regression_root: Path) -> None:
+@pytest.mark.parametrize("stage", STAGES)
+def test_eval_of_the_shipped_model_matches_its_baseline(regression_root: Path, stage: str) -> None:
+    depth, fusion = STAGES[stage]
     model, classes, _ = load_checkpoint()  # the default: the shipped temporal model
-    table = evaluate_dataset(model, classes, regression_root, split=SPLIT, progress=False).to_dict()
-    baseline = json.loads(EVAL_BASELINE.read_text())
+    table = evaluate_dataset(model, classes, regression_root, split=SPLIT, progress=False, use_depth=depth,
+                             fusion=fusion).to_dict()
+    baseline = json.loads(baseline_path("eval", stage).read_text())
     _close(table["ALL"], baseline["ALL"])
 
 
-def test_convert_and_replay_match_the_baseline_and_eval(regression_root: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("stage", STAGES)
+def test_convert_and_replay_match_the_baseline_and_eval(regression_root: Path, tmp_path: Path, stage: str) -> None:
+    depth, fusion = STAGES[stage]
     sequence = read_image_set(regression_root, SPLIT)[0].split("/")[0]
     bag = convert_sequence(regression_root, sequence, tmp_path)
-    report = replay([bag], PoseEstimator.from_checkpoint(), progress=False)
-    baseline = json.loads(REPLAY_BASELINE.read_text())
+    points = {name: load_model_points(regression_root, name) for name in load_classes(regression_root)}
+    engine = PoseEstimator.from_checkpoint(config=EngineConfig(use_depth=depth, fusion=fusion), model_points=points)
+    report = replay([bag], engine, progress=False)
+    baseline = json.loads(baseline_path("replay", stage).read_text())
     _close(report["ALL"], baseline["ALL"])
     assert regressions(report, baseline, TOLERANCE) == []
-    evaluated = json.loads(EVAL_BASELINE.read_text())
-    _close(report["ALL"], evaluated["ALL"])  # replay of the converted sequence = eval of the sequence
+    if not depth:  # replay of the converted sequence = eval of the sequence (depth: the bag rounds it to mm)
+        _close(report["ALL"], json.loads(baseline_path("eval", stage).read_text())["ALL"])

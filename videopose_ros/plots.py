@@ -48,7 +48,7 @@ def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Seque
     steps, e.g. for a run warm-started from another). Terms a run did not log are left out."""
     labels = list(labels) if labels else [Path(p).parent.name or str(p) for p in logs]
     offsets = list(offsets) if offsets else [0] * len(logs)
-    fig, axes = plt.subplots(2, 4, figsize=(17, 7.5))
+    fig, axes = plt.subplots(3, 4, figsize=(17, 11))  # one panel per loss term, the total and validation
     panels = [*LOSS_TERMS, "val"]
     for run, (path, name, offset) in enumerate(zip(logs, labels, offsets, strict=True)):
         records = read_log(path)
