@@ -1,7 +1,8 @@
 """The depth / fusion ablation the README reports: every combination of the engine's stages after
 the network (network alone, + fusion, + depth, + both) on held-out synthetic sets, with
-ground-truth and label-head boxes, for a checkpoint and for the trivial baseline (the untrained
-CPU model: each object at its box centre at a constant depth) run the same way.
+ground-truth and label-head boxes, for a checkpoint and for the trivial baseline run the same
+way: the untrained CPU model with the paper's absolute Tz, which puts each object at its box
+centre at 1 m with the identity rotation.
 
     .venv/bin/python scripts/evaluate_stages.py out/data/test13 out/data/test14 --out docs/results/stages
 
@@ -12,6 +13,7 @@ Writes ``stages.json`` (every report) and ``stages.md`` (the table).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -41,12 +43,15 @@ def main() -> None:
     parser.add_argument("data", nargs="+", help="held-out dataset roots (seeds never used in training)")
     parser.add_argument("--checkpoint", help="default: the shipped temporal model")
     parser.add_argument("--out", default="docs/results/stages")
+    parser.add_argument("--models", nargs="+", choices=["trained", "baseline"], default=["trained", "baseline"])
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = args.checkpoint or default_checkpoint()
     torch.manual_seed(0)
-    models = {"trained": load_checkpoint(checkpoint)[0], "baseline": VideoPose(CPU)}
+    baseline = VideoPose(dataclasses.replace(CPU, tz="absolute", rotation="egocentric"))
+    models = {"trained": load_checkpoint(checkpoint)[0], "baseline": baseline}
+    wanted = set(args.models)
     reports: dict[str, dict] = {}
     lines = ["| set | boxes | model | stages | ADD | ADD-S | <2cm | rotation median (deg) | translation median (cm) |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -55,6 +60,8 @@ def main() -> None:
         classes = load_classes(data)
         for boxes in ("gt", "predicted"):
             for model_name, model in models.items():
+                if model_name not in wanted:
+                    continue
                 if model_name == "baseline" and boxes == "predicted":
                     continue  # an untrained label head proposes nothing to score
                 for stage, (depth, fusion) in STAGES.items():
@@ -66,8 +73,9 @@ def main() -> None:
                                  f"{row['ADD-S']:.1f} | {row['<2cm']:.1f} | {report.get('rotation_median_deg', 0):.0f} "
                                  f"| {report.get('translation_median_cm', 0):.2f} |")
                     print(lines[-1], flush=True)
-    (out / "stages.json").write_text(json.dumps({"checkpoint": str(checkpoint), "reports": reports}, indent=2))
-    (out / "stages.md").write_text("\n".join(lines) + "\n")
+    name = "stages" if wanted == set(models) else "stages_" + "_".join(sorted(wanted))
+    (out / f"{name}.json").write_text(json.dumps({"checkpoint": str(checkpoint), "reports": reports}, indent=2))
+    (out / f"{name}.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The long run of the object-resolution model (config/train_cpu_object.yaml; docs/training.md), in
+# progress: not yet the shipped weights. Both twins (temporal rnn and single-frame) train side by
+# side, one thread each, equal budgets. Each stage resumes from its last checkpoint when run again,
+# so a session that ends mid-run continues where it stopped:
+#   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
+#   STAGE=B bash scripts/train_object.sh   # everything jointly, warm-started from stage A
+# Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source scripts/bootstrap.sh
+data=out/data runs=out/runs
+STAGE="${STAGE:-A}"
+# data: training scenes (seed 11), validation for choosing (seed 12), held-out tests (seeds 13, 14)
+[ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+[ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
+[ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
+[ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
+for kind in temporal single; do
+  temporal=rnn; [ $kind = single ] && temporal=none
+  if [ "$STAGE" = A ]; then
+    out=$runs/objA_$kind
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+      schedule.clips_per_epoch=1600
+  else
+    out=$runs/objB_$kind
+    # joint: the encoder and decoders train too (dense stage on), from stage A's weights
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+      schedule.dense=true schedule.size_prior=false schedule.init_from=$runs/objA_$kind/last.pt \
+      schedule.batch_size=2 schedule.clips_per_epoch=400 schedule.lr=5.0e-4 clip.clip_length=6 clip.max_step=6
+  fi
+  if [ -f $out/last.pt ]; then
+    videopose train --resume $out/last.pt --out $out --quiet >> $out.out 2>&1 &
+  else
+    videopose train --out $out --quiet "$@" >> $out.out 2>&1 &
+  fi
+done
+wait
