@@ -20,6 +20,7 @@
     rectified: false           # rectified images: intrinsics from camera_info P instead of K
     use_detections: false      # ROIs from the detections topic (vision_msgs/Detection2DArray) instead of the label head
     use_depth: false           # measure each translation in the depth topic (registered: same size and stamp) + ICP
+    icp_max_ms: 8.0            # use_depth: the longest ICP may refine one object; 0: no bound
     fusion: static             # static: fuse each object in the world frame with the odometry; none: frame by frame
     encode_early: true         # while inference is idle, an image's dense stage starts on arrival, before it is paired
     per_class_topics: true     # ~/pose_<class_name> (geometry_msgs/PoseStamped)

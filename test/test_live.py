@@ -177,9 +177,9 @@ def test_bench_node_reports_the_node_its_transport_floor_and_the_engine(bag: Pat
     assert report["frames"] == frames and report["input_rate_hz"] == pytest.approx(15.0, rel=0.01)
     assert report["transport_floor"]["outputs"] == frames  # the echo node answers every image
     assert report["node"]["outputs"] + int(report["node_skipped"]) == frames  # published or counted as skipped
-    from videopose_ros.pose_node import NODE_STAGES
+    from videopose_ros.pose_node import ENGINE_PARTS, NODE_STAGES
 
-    assert set(report["node_stages_median_ms"]) == set(NODE_STAGES)
+    assert set(report["node_stages_median_ms"]) == set(NODE_STAGES) | {f"engine_{name}" for name in ENGINE_PARTS}
     latency, paced = report["node"]["latency_median_ms"], report["engine_paced_latency_median_ms"]
     assert paced >= report["engine_paced_median_ms"] * 0.99  # the paced latency holds the step time
     assert report["latency_over_paced_engine"] == pytest.approx(latency / paced - 1.0, abs=2e-3)

@@ -62,7 +62,7 @@ from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.inference.engine import EncodedImage, PoseEstimator
-from videopose_ros.inference.frames import FUSION_MODES, EngineConfig, EngineFrame, ObjectPose
+from videopose_ros.inference.frames import FUSION_MODES, DepthConfig, EngineConfig, EngineFrame, ObjectPose
 from videopose_ros.inference.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 from videopose_ros.owned_thread import start_owned_thread
@@ -244,6 +244,7 @@ class PoseNode(Node):
             description="measure each translation in the depth topic (registered to the image: same size and "
             "stamp, 16UC1 mm or 32FC1 m) and refine the pose by ICP; a frame without usable depth keeps the RGB "
             "estimate", read_only=True))
+        number("icp_max_ms", 8.0, 0.0, 1000.0, "use_depth: the longest ICP may refine one object (ms); 0: no bound")
         self.declare_parameter("fusion", "static", ParameterDescriptor(
             description="static: fuse each object's estimates in the world frame with the odometry (objects that "
             "stand still; a moved one restarts its track); none: each frame on its own. Without odometry nothing "
@@ -258,7 +259,7 @@ class PoseNode(Node):
         p = {name: self.get_parameter(name).value for name in (
             "checkpoint", "device", "backend", "precision", "threads", "warm_up_objects", "classes", "min_score",
             "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
-            "encode_early", "use_depth", "fusion", "per_class_topics", "publish_tf", "publish_overlay")}
+            "encode_early", "use_depth", "icp_max_ms", "fusion", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         try:  # auto resolved here, where a bad name is refused
             p["backend_choice"] = choose_backend(p["backend"], p["precision"], p["device"])
@@ -405,7 +406,8 @@ class PoseNode(Node):
         choice = p["backend_choice"]
         engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
                                                config=EngineConfig(min_score=p["min_score"], max_gap_s=p["max_gap_s"],
-                                                                   use_depth=p["use_depth"], fusion=p["fusion"]),
+                                                                   use_depth=p["use_depth"], fusion=p["fusion"],
+                                                                   depth=DepthConfig(max_ms=p["icp_max_ms"] or None)),
                                                backend=choice.backend, precision=choice.precision,
                                                threads=p["threads"] or None)
         engine.warm_up(p["warm_up_objects"])

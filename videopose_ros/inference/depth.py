@@ -137,7 +137,7 @@ def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.nda
     candidates = [rotation, *(np.asarray(R0, dtype=np.float64) for R0 in starts)]
     if len(candidates) > 1:  # screen the starts cheaply on a subset of the points, refine the best
         subset = points[np.linspace(0, len(points) - 1, min(len(points), 150)).astype(int)]
-        quick = replace(config, icp_iterations=5, max_ms=float("inf"))
+        quick = replace(config, icp_iterations=5, max_ms=None)
         screened = _closest_good_fit([_icp(R0, t, subset, model, quick) for R0 in candidates], rotation, config.tie)
         candidates, t = [screened[0]], screened[1]
     R, t_fit, rms, _ = _icp(candidates[0], t, points, model, config)
@@ -180,7 +180,7 @@ def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
     starts at the object's size and shrinks to ``inlier_m``; the loop stops at the iteration
     count, the time bound or convergence. Returns the pose, the inlier RMS and the truncated
     residual (mean of min(d, inlier_m)^2 over all points) that ranks fits from different starts."""
-    deadline = time.perf_counter() + config.max_ms / 1000.0
+    deadline = time.perf_counter() + (config.max_ms / 1000.0 if config.max_ms is not None else float("inf"))
     radius = max(4.0 * model.half_extent, 2.0 * config.inlier_m)
     rms = float("nan")
     for _ in range(config.icp_iterations):
