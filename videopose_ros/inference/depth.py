@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -137,11 +137,48 @@ def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.nda
     candidates = [rotation, *(np.asarray(R0, dtype=np.float64) for R0 in starts)]
     if len(candidates) > 1:  # screen the starts cheaply on a subset of the points, refine the best
         subset = points[np.linspace(0, len(points) - 1, min(len(points), 150)).astype(int)]
-        quick = replace(config, icp_iterations=5, max_ms=None)
-        screened = _closest_good_fit([_icp(R0, t, subset, model, quick) for R0 in candidates], rotation, config.tie)
+        screened = _closest_good_fit(_screen(np.stack(candidates), t, subset, model, config), rotation, config.tie)
         candidates, t = [screened[0]], screened[1]
     R, t_fit, rms, _ = _icp(candidates[0], t, points, model, config)
     return DepthResult(R, t_fit, True, "", len(points), rms)
+
+
+def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel, config: DepthConfig,
+            iterations: int = 5) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+    """``_icp`` from every rotation of ``starts`` (S, 3, 3) at once, ``iterations`` steps each, on
+    ``points``: one tree query and one batched SVD per step for all starts, instead of one per
+    start (the Python calls, not the arithmetic, were the depth stage's cost)."""
+    count, n = len(starts), len(points)
+    R, T = starts.copy(), np.repeat(t[None], count, axis=0)
+    radius = max(4.0 * model.half_extent, 2.0 * config.inlier_m)
+    enough = max(config.min_pixels // 2, 6)
+    for _ in range(iterations):
+        local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)  # R^T (p - t) per start
+        distance, index = model.tree.query(local.reshape(-1, 3), distance_upper_bound=radius)
+        inlier = np.isfinite(distance).reshape(count, n)
+        weight = inlier.astype(np.float64)
+        total = weight.sum(axis=1)
+        live = total >= enough
+        if not live.any():
+            break
+        matched = model.points[np.where(inlier.reshape(-1), index, 0)].reshape(count, n, 3)
+        share = weight / np.maximum(total, 1.0)[:, None]
+        mu_s = np.einsum("sk,ski->si", share, matched)
+        mu_t = share @ points
+        H = np.einsum("sk,ski,skj->sij", weight, matched - mu_s[:, None], points[None] - mu_t[:, None])
+        U, _, Vt = np.linalg.svd(H)
+        flip = np.sign(np.linalg.det(np.swapaxes(Vt, 1, 2) @ np.swapaxes(U, 1, 2)))
+        flip[flip == 0] = 1.0
+        D = np.repeat(np.eye(3)[None], count, axis=0)
+        D[:, 2, 2] = flip
+        R_new = np.swapaxes(Vt, 1, 2) @ D @ np.swapaxes(U, 1, 2)
+        T_new = mu_t - np.einsum("sij,sj->si", R_new, mu_s)
+        R[live], T[live] = R_new[live], T_new[live]
+        radius = max(config.inlier_m, 0.5 * radius)
+    local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)
+    distance, _ = model.tree.query(local.reshape(-1, 3))
+    truncated = np.mean(np.minimum(distance.reshape(count, n), config.inlier_m) ** 2, axis=1)
+    return [(R[i], T[i], float("nan"), float(truncated[i])) for i in range(count)]
 
 
 def _closest_good_fit(fits: list[tuple[np.ndarray, np.ndarray, float, float]], rotation: np.ndarray,
