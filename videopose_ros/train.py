@@ -4,7 +4,6 @@ and model points per class for the pose loss."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ from videopose_ros.geometry import project
 from videopose_ros.losses import LossTerms, videopose_loss
 from videopose_ros.metrics import SYMMETRIC_CLASSES
 from videopose_ros.model import VideoPose
-from videopose_ros.model.videopose import ClipOutput
+from videopose_ros.model.videopose import ClipOutput, shallow_fields
 
 LEARNING_RATE = 5e-4
 WEIGHT_DECAY = 1e-5
@@ -57,7 +56,7 @@ def clip_loss(
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
         out = model(frames, K, batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"], *extra)
     if bf16:
-        out = ClipOutput(*(None if x is None else x.float() for x in astuple_shallow(out)))
+        out = ClipOutput(*(None if x is None else x.float() for x in shallow_fields(out)))
     B, T, N = batch["boxes"].shape[:3]
     valid = batch["valid"][:, None, :].expand(B, T, N)
     ids = batch["class_ids"][:, None, :].expand(B, T, N)[valid] - 1
@@ -79,11 +78,6 @@ def clip_loss(
         center_gt=center_gt,
         box_side=(boxes[:, 2:] - boxes[:, :2]).amax(dim=-1),
     )
-
-
-def astuple_shallow(out: ClipOutput) -> tuple[torch.Tensor | None, ...]:
-    """The fields of ``out`` in order, without the deep copy of ``dataclasses.astuple``."""
-    return tuple(getattr(out, f.name) for f in fields(out))
 
 
 def make_optimizer(

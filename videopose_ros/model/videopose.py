@@ -79,9 +79,10 @@ class ClipOutput:
     label_logits: torch.Tensor | None  # (B, T, C + 1, H, W); None in the object-branch stage
 
 
-def _shallow_fields(maps: FrameMaps) -> tuple[torch.Tensor, ...]:
-    """The fields of ``maps`` in order, without copying (``dataclasses.astuple`` deep-copies)."""
-    return tuple(getattr(maps, f.name) for f in fields(maps))
+def shallow_fields(record: object) -> tuple:
+    """The fields of a dataclass instance in order, without copying (``dataclasses.astuple``
+    deep-copies)."""
+    return tuple(getattr(record, f.name) for f in fields(record))
 
 
 def _frame(x: torch.Tensor, B: int, T: int, t: int) -> torch.Tensor:
@@ -245,7 +246,7 @@ class VideoPose(nn.Module):
         state: TemporalState | None = None
         outputs: list[PoseOutput] = []
         for t in range(T):
-            maps_t = FrameMaps(*(_frame(x, B, T, t) for x in _shallow_fields(maps_all)))
+            maps_t = FrameMaps(*(_frame(x, B, T, t) for x in shallow_fields(maps_all)))
             rois = Rois(boxes[:, t].reshape(-1, 4), batch_index, ids)
             pose, state = self.temporal_step(maps_t, rois, K, camera_poses[:, t], state)
             outputs.append(pose)
