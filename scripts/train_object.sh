@@ -4,7 +4,8 @@
 # side, one thread each, equal budgets. Each stage resumes from its last checkpoint when run again,
 # so a session that ends mid-run continues where it stopped:
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
-#   STAGE=B bash scripts/train_object.sh   # everything jointly, warm-started from stage A
+#   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
+#   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -16,6 +17,20 @@ STAGE="${STAGE:-A}"
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
+if [ "$STAGE" = D ]; then
+  # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
+  # from the shipped single-frame weights; its encoder and decoders then go to both twins, so the
+  # label head (the proposals) and the depth the memory warp uses are the same for both.
+  out=$runs/objD
+  if [ -f $out/last.pt ]; then
+    exec videopose train --resume $out/last.pt --out $out --quiet >> $out.out 2>&1
+  fi
+  exec videopose train --out $out --quiet --config config/train_cpu_object.yaml model.temporal=none \
+    schedule.threads=2 schedule.bf16=true schedule.dense=true schedule.size_prior=false \
+    schedule.init_from=videopose_ros/weights/videopose_cpu_single.pt schedule.keep_every=500 \
+    schedule.clips_per_epoch=4000 clip.clip_length=1 clip.max_step=1 \
+    loss.rotation_points=0 loss.log_tz=0 loss.center=0 >> $out.out 2>&1
+fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
   if [ "$STAGE" = A ]; then
@@ -27,6 +42,7 @@ for kind in temporal single; do
     # joint: the encoder and decoders train too (dense stage on), from stage A's weights
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
       schedule.dense=true schedule.size_prior=false schedule.init_from=$runs/objA_$kind/last.pt \
+      schedule.init_dense_from=$runs/objD/last.pt \
       schedule.batch_size=2 schedule.clips_per_epoch=400 schedule.lr=5.0e-4 clip.clip_length=6 clip.max_step=6
   fi
   if [ -f $out/last.pt ]; then

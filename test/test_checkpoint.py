@@ -108,3 +108,35 @@ def test_strip_writes_a_model_only_float16_checkpoint(tmp_path: Path) -> None:
     assert extra == {"step": 7} and loaded.heads.rot_out.weight.dtype == torch.float32
     for name, value in model.state_dict().items():
         torch.testing.assert_close(loaded.state_dict()[name], value, atol=2e-3, rtol=1e-3)
+
+
+def test_dense_warm_start_takes_the_maps_from_one_run_and_the_pose_from_another(tmp_path: Path) -> None:
+    """``init_dense_from``: a pose model whose dense-reading weights are zero (the object-branch
+    stage) keeps its poses exactly and gains the dense run's depth and label maps exactly."""
+    import dataclasses
+
+    from videopose_ros.model.checkpoint import DENSE_MODULES, warm_start
+
+    config = dataclasses.replace(TINY, object_crop=56, object_channels=8)
+    torch.manual_seed(0)
+    dense_run = VideoPose(config).eval()
+    save_checkpoint(tmp_path / "dense.pt", dense_run, YCB_CLASSES)
+    torch.manual_seed(1)
+    pose_run = VideoPose(config).eval()
+    with torch.no_grad():
+        for weight in pose_run.dense_input_weights():
+            weight.zero_()
+    image, pose = torch.rand(1, 3, 64, 64), torch.eye(4)[None]
+    K = torch.tensor([[[60.0, 0.0, 31.5], [0.0, 60.0, 31.5], [0.0, 0.0, 1.0]]])
+    rois = Rois(torch.tensor([[4.0, 4.0, 40.0, 50.0]]), torch.tensor([0]), torch.tensor([5]))
+    with torch.no_grad():
+        before = pose_run.step(image, K, pose, rois)
+        maps = dense_run.step(image, K, pose, rois).maps
+        kept = warm_start(pose_run, tmp_path / "dense.pt", YCB_CLASSES, only=DENSE_MODULES)
+        after = pose_run.step(image, K, pose, rois)
+    assert kept == []
+    torch.testing.assert_close(after.maps.label_logits, maps.label_logits, rtol=0, atol=0)
+    torch.testing.assert_close(after.maps.depth, maps.depth, rtol=0, atol=0)
+    torch.testing.assert_close(after.pose.quaternion, before.pose.quaternion, rtol=0, atol=0)
+    torch.testing.assert_close(after.pose.translation, before.pose.translation, rtol=0, atol=0)
+    assert not torch.equal(before.maps.label_logits, maps.label_logits)

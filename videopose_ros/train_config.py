@@ -44,6 +44,7 @@ class ScheduleConfig:
     seed: int = 0
     threads: int | None = None  # torch threads of the training process (None: cores / processes)
     init_from: str | None = None  # checkpoint to warm-start from (e.g. the single-frame twin)
+    init_dense_from: str | None = None  # then the encoder and decoders from this one (a dense-stage run)
     size_prior: bool = False  # box_scale: start the Tz layer at the training data's apparent sizes
     dense: bool = True  # False: train the object branch alone (no encoder / decoders; needs model.object_crop)
     bf16: bool = False  # forward under bfloat16 autocast (CPUs with AMX or AVX-512 BF16); float32 weights

@@ -33,6 +33,7 @@ from tqdm import tqdm
 from videopose_ros.data.clips import YCBVideoClips
 from videopose_ros.model import VideoPose
 from videopose_ros.model.checkpoint import (
+    DENSE_MODULES,
     CheckpointError,
     atomic_save,
     checkpoint_payload,
@@ -203,6 +204,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     run = Progress()
     if state is None and sched.init_from:
         warm_start(model, sched.init_from, classes)
+    if state is None and sched.init_dense_from:
+        warm_start(model, sched.init_dense_from, classes, only=DENSE_MODULES)
     if state is None and sched.size_prior:
         set_box_scale_prior(model, apparent_sizes(config.data.root, config.data.split, classes))
     if state is None and not sched.dense:

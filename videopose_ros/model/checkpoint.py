@@ -95,9 +95,16 @@ def load_checkpoint(
     return model.eval(), classes, dict(payload.get("extra", {}))
 
 
-def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str]) -> list[str]:
+#: The dense stage's modules (encoder, feature fusion, depth and label decoders): what a run that
+#: trained only the per-pixel outputs hands to the pose models (``schedule.init_dense_from``).
+DENSE_MODULES = ("encoder.", "fusion.", "depth_decoder.", "label_decoder.")
+
+
+def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
+               only: Sequence[str] | None = None) -> list[str]:
     """Initialise ``model`` from another checkpoint of the same classes: every tensor of equal
-    name and shape is copied. A recurrent block started from a single-frame one takes its
+    name and shape is copied (``only``: just those whose names start with one of these prefixes).
+    A recurrent block started from a single-frame one takes its
     feature weights, with the memory's input weights at zero and the memory's output rows left
     as initialised, so that the temporal model begins by computing exactly what the single-frame
     model computed (a two-stage schedule). Returns the names left as initialised."""
@@ -110,6 +117,8 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str]) -> li
     kept: list[str] = []
     with torch.no_grad():
         for name, value in target.items():
+            if only is not None and not name.startswith(tuple(only)):
+                continue
             given = source.get(name)
             if given is not None and given.shape == value.shape:
                 value.copy_(given)
