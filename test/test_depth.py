@@ -129,3 +129,27 @@ def test_without_depth_pixels_the_rgb_estimate_is_kept_with_the_reason(synthetic
     assert not result.measured and result.reason == "too few depth pixels"
     np.testing.assert_array_equal(result.translation, pose[:3, 3])
     np.testing.assert_array_equal(result.rotation, pose[:3, :3])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), size=st.floats(0.02, 0.4), spread=st.floats(0.5, 3.0))
+def test_nearest_point_table_is_within_a_cell_diagonal_of_the_exact_search(seed: int, size: float,
+                                                                          spread: float) -> None:
+    """ICP's nearest points come from a lookup table: each returned distance is a true distance to a
+    model point, and exceeds scipy's exact nearest distance by at most one cell diagonal (inside the
+    table's box); far outside it the answers are still real model points."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(500, 3)) * size * rng.uniform(0.2, 1.0, size=3)
+    model = ObjectModel.from_points(points)
+    query = rng.normal(size=(400, 3)) * size * spread
+    distance, index = model.query(query)
+    exact, _ = cKDTree(points).query(query)
+    np.testing.assert_allclose(distance, np.linalg.norm(query - points[index], axis=1))
+    table = model.closest
+    inside = np.all((query >= table.origin) & (query < table.origin + np.array(table.index.shape) * table.cell), axis=1)
+    assert np.all(distance[inside] <= exact[inside] + np.sqrt(3.0) * table.cell + 1e-12)
+    assert np.all(distance >= exact - 1e-12)
+    bounded, _ = model.query(query, upper=float(np.median(distance)))
+    assert np.array_equal(np.isinf(bounded), distance > np.median(distance))

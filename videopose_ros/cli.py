@@ -20,7 +20,9 @@ def _synth(args: argparse.Namespace) -> None:
 
     config = SynthConfig(
         sequences=args.sequences, frames=args.frames, seed=args.seed, width=args.width, height=args.height,
-        moving_object=args.moving_object,
+        min_objects=args.objects[0], max_objects=args.objects[1], noise_sigma=args.noise / 255.0,
+        moving_object=args.moving_object, occluders=args.occluders, motion_blur=args.motion_blur,
+        exposure_changes=args.exposure_changes,
     )
     summary = generate_dataset(args.out, config, progress=not args.quiet, workers=args.workers)
     print(summary.format())
@@ -331,6 +333,16 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--moving-object", action="store_true",
                        help="push one object of each sequence across the table (from a third to half of the "
                        "sequence), then leave it still: for testing the fusion's gating")
+    synth.add_argument("--objects", type=_positive, nargs=2, default=(3, 8), metavar=("MIN", "MAX"),
+                       help="objects placed per scene, drawn between MIN and MAX (default 3 8)")
+    synth.add_argument("--noise", type=float, default=2.0,
+                       help="sensor noise, standard deviation in 8-bit grey levels (default 2)")
+    synth.add_argument("--occluders", action="store_true",
+                       help="an arm passes in front of the objects once or twice a sequence")
+    synth.add_argument("--motion-blur", action="store_true",
+                       help="blur the colour along the camera's image motion (depth and labels stay sharp)")
+    synth.add_argument("--exposure-changes", action="store_true",
+                       help="sudden exposure jumps (x0.55-1.6) that recover over about 10 frames")
     synth.add_argument("--quiet", action="store_true", help="no progress bar")
     synth.set_defaults(run=_synth)
 

@@ -6,6 +6,11 @@ hand-held one, with an occasional faster sweep, while the light moves and dims. 
 cast (exact depth and labels) and written exactly as YCB-Video stores them. Everything is
 deterministic for a seed, frame by frame: ``SyntheticSequence(config, s).frame(f)`` rebuilds any
 frame without rendering the ones before it.
+
+Options for what single frames get wrong and video can fix, all off by default (the data of a
+seed stays what it was): foreground occluders that pass in front of the objects, motion blur
+from the camera's motion, sudden exposure changes, and stronger sensor noise. Each draws from a
+random stream of its own, so turning one on leaves every other draw of the seed unchanged.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from videopose_ros.data.render import Lighting, Renderer, SceneObject, TableTexture
-from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES
+from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES, Appearance, ClassShape, Primitive
 from videopose_ros.geometry import (
     compose,
     look_at,
@@ -58,6 +63,16 @@ class SynthConfig:
     noise_sigma: float = 2.0 / 255.0
     keyframe_step: int = 5
     moving_object: bool = False  # one object is pushed across the table during the sequence, then left still
+    occluders: bool = False  # an arm-like cylinder passes in front of the objects once or twice a sequence
+    motion_blur: bool = False  # colour blurred along the objects' image motion while the shutter is open
+    exposure_changes: bool = False  # sudden exposure steps (x0.55-1.6) that recover over about 10 frames
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.min_objects <= self.max_objects <= len(YCB_CLASSES):
+            raise ValueError(f"objects per scene must satisfy 1 <= min <= max <= {len(YCB_CLASSES)}, "
+                             f"got {self.min_objects}-{self.max_objects}")
+        if self.noise_sigma < 0:
+            raise ValueError(f"noise must be >= 0, got {self.noise_sigma}")
 
 
 @dataclass
@@ -84,13 +99,17 @@ class SyntheticSequence:
         self.config, self.index = config, index
         rng = np.random.default_rng([config.seed, index])
         self.K = scaled_intrinsics(config.width, config.height)
-        self.objects = _place_objects(rng, config)
+        self.objects = _place_objects(rng, config, np.random.default_rng([config.seed, index, 5]))
         self._path = _CameraPath(rng, config.frames)
         self._light = _LightPath(rng)
         self.renderer = Renderer(self.K, config.width, config.height, TableTexture(rng))
         # drawn last, from a stream of its own, so that every other draw is the same with or without it
         self.push = _Push(np.random.default_rng([config.seed, index, 2]), config.frames) if (
             config.moving_object and self.objects) else None
+        self.occluder = _Occluder(np.random.default_rng([config.seed, index, 3]), config.frames) if (
+            config.occluders) else None
+        self.exposure = _ExposureSteps(np.random.default_rng([config.seed, index, 4]), config.frames) if (
+            config.exposure_changes) else None
 
     @property
     def name(self) -> str:
@@ -98,6 +117,21 @@ class SyntheticSequence:
 
     def camera_pose(self, frame: int) -> np.ndarray:
         return self._path.world_to_cam(frame)
+
+    def image_motion(self, frame: int, open_share: float = 1.0) -> np.ndarray:
+        """(du, dv) pixels that the objects' centres move, on average, while the shutter is open
+        (``open_share`` of the time since the previous frame; indoors a camera keeps it open about
+        the whole frame time): the streak that motion blur draws."""
+        centres = np.array([o.object_to_world[:, 3] for o in self.objects_at(frame)]).reshape(-1, 4)
+        if not len(centres):
+            return np.zeros(2)
+        now = project((centres @ self.camera_pose(frame).T)[None, :, :3], self.K)[0]
+        before = project((centres @ self.camera_pose(max(frame - 1, 0)).T)[None, :, :3], self.K)[0]
+        return open_share * (now - before).mean(axis=0)
+
+    def _nearest_z(self, frame: int) -> float:
+        centres = np.array([o.object_to_world[:, 3] for o in self.objects_at(frame)]).reshape(-1, 4)
+        return float((centres @ self.camera_pose(frame)[2]).min()) if len(centres) else 1.0
 
     def objects_at(self, frame: int) -> list[SceneObject]:
         """The scene at ``frame``: every object where it was placed, but the pushed one on its way."""
@@ -110,10 +144,18 @@ class SyntheticSequence:
     def frame(self, frame: int) -> SyntheticFrame:
         world_to_cam = self.camera_pose(frame)
         lighting = self._light.at(frame, world_to_cam)
+        if self.exposure is not None:
+            lighting = dataclasses.replace(lighting, exposure=lighting.exposure * self.exposure.gain(frame))
         rng = np.random.default_rng([self.config.seed, self.index, frame, 1])
         objects = self.objects_at(frame)
-        out = self.renderer.render(objects, world_to_cam, lighting, self.config.noise_sigma, rng)
-        listed = np.flatnonzero(out.visible_pixels > 0)
+        scene = objects
+        if self.occluder is not None and (occluder := self.occluder.at(frame, world_to_cam,
+                                                                        self._nearest_z(frame))) is not None:
+            scene = [*objects, occluder]  # class 0: background in the labels, never listed
+        out = self.renderer.render(scene, world_to_cam, lighting, self.config.noise_sigma, rng)
+        if self.config.motion_blur:
+            out.rgb = blur_along(out.rgb, self.image_motion(frame))
+        listed = np.flatnonzero(out.visible_pixels[: len(objects)] > 0)
         poses = np.array([compose(world_to_cam, objects[k].object_to_world) for k in listed]).reshape(-1, 4, 4)
         class_ids = np.array([objects[k].class_id for k in listed], dtype=np.int64)
         centers = project(poses[:, :3, 3][:, None, :], self.K)[:, 0, :] if len(listed) else np.zeros((0, 2))
@@ -146,28 +188,43 @@ def _rest_rotation(rng: np.random.Generator, name: str) -> np.ndarray:
     return yaw
 
 
-def _place_objects(rng: np.random.Generator, config: SynthConfig) -> list[SceneObject]:
-    """3-8 distinct objects resting on the table top, close together but not interpenetrating."""
+def _place_objects(rng: np.random.Generator, config: SynthConfig, spare: np.random.Generator) -> list[SceneObject]:
+    """``min_objects``-``max_objects`` distinct objects resting on the table top, close together but
+    not interpenetrating. When the table is full before ``min_objects``, other classes are tried
+    (from ``spare``, a stream of its own, so that scenes that fit stay as they were)."""
     count = int(rng.integers(config.min_objects, config.max_objects + 1))
     names = rng.choice(len(YCB_CLASSES), size=count, replace=False)
     placed: list[tuple[np.ndarray, float]] = []
     objects: list[SceneObject] = []
     for class_index in names:
-        name = YCB_CLASSES[class_index]
-        shape = CLASS_SHAPES[name]
-        R = _rest_rotation(rng, name)
-        pts = shape.sample_surface(800, np.random.default_rng(0)) @ R.T
-        footprint = float(np.max(np.linalg.norm(pts[:, :2], axis=1)))
-        for _ in range(200):
-            xy = rng.uniform(-0.18, 0.18, size=2)
-            if all(np.linalg.norm(xy - c) > r + footprint + 0.005 for c, r in placed):
-                break
-        else:
-            continue  # the table is full; keep the objects placed so far
-        placed.append((xy, footprint))
-        position = np.array([xy[0], xy[1], -pts[:, 2].min()])
-        objects.append(SceneObject(int(class_index) + 1, shape, make_pose(R, position)))
+        if (obj := _place_one(rng, int(class_index), placed)) is not None:
+            objects.append(obj)
+    for class_index in spare.permutation(np.setdiff1d(np.arange(len(YCB_CLASSES)), names)):
+        if len(objects) >= config.min_objects:
+            break
+        if (obj := _place_one(spare, int(class_index), placed)) is not None:
+            objects.append(obj)
     return objects
+
+
+def _place_one(rng: np.random.Generator, class_index: int,
+               placed: list[tuple[np.ndarray, float]]) -> SceneObject | None:
+    """The object of ``class_index`` at a free spot of the table (appended to ``placed``), or None
+    when 200 tries find none."""
+    name = YCB_CLASSES[class_index]
+    shape = CLASS_SHAPES[name]
+    R = _rest_rotation(rng, name)
+    pts = shape.sample_surface(800, np.random.default_rng(0)) @ R.T
+    footprint = float(np.max(np.linalg.norm(pts[:, :2], axis=1)))
+    for _ in range(200):
+        xy = rng.uniform(-0.18, 0.18, size=2)
+        if all(np.linalg.norm(xy - c) > r + footprint + 0.005 for c, r in placed):
+            break
+    else:
+        return None  # the table is full
+    placed.append((xy, footprint))
+    position = np.array([xy[0], xy[1], -pts[:, 2].min()])
+    return SceneObject(class_index + 1, shape, make_pose(R, position))
 
 
 class _Push:
@@ -183,6 +240,70 @@ class _Push:
     def offset(self, frame: int) -> np.ndarray:
         s = np.clip((frame - self.start) / (self.stop - self.start), 0.0, 1.0)
         return self.vector * (3 * s**2 - 2 * s**3)
+
+
+#: The occluder: a cylinder of an arm's size (radius 3 cm, 50 cm long).
+OCCLUDER_SHAPE = ClassShape("occluder", (Primitive("cylinder", (0.03, 0.03, 0.25)),),
+                            Appearance((0.62, 0.48, 0.40), (0.55, 0.42, 0.35), "grain", symmetric=True))
+
+
+class _Occluder:
+    """One or two passes of an arm in front of the objects: it enters at one side of the image,
+    crosses it between the camera and the nearest object (55-90 % of the way to 15 cm before that
+    object's centre) and leaves at the other, each pass over 20-35 % of the sequence."""
+
+    def __init__(self, rng: np.random.Generator, frames: int) -> None:
+        self.passes = []
+        for _ in range(int(rng.integers(1, 3))):
+            length = max(2, int(rng.uniform(0.2, 0.35) * frames))
+            start = int(rng.integers(0, max(frames - length, 0) + 1))
+            self.passes.append((start, length, rng.uniform(0.55, 0.9), rng.uniform(-0.08, 0.08),
+                                float(np.sign(rng.uniform(-1, 1))), rng.uniform(-0.5, 0.5)))
+
+    def at(self, frame: int, world_to_cam: np.ndarray, nearest_z: float) -> SceneObject | None:
+        """The arm at ``frame`` (None between passes); ``nearest_z``: the nearest object centre's depth."""
+        for start, length, share, height, direction, tilt in self.passes:
+            s = (frame - start) / length
+            if 0.0 <= s <= 1.0:
+                distance = share * max(nearest_z - 0.15, 0.2)
+                x = direction * (2.0 * s - 1.0) * 0.6 * distance  # the view is about +-0.3 x distance wide
+                arm = make_pose(rotation_about_axis((0, 0, 1), tilt) @ rotation_about_axis((1, 0, 0), np.pi / 2),
+                                np.array([x, height, distance]))  # long axis roughly along the image's columns
+                return SceneObject(0, OCCLUDER_SHAPE, compose(np.linalg.inv(world_to_cam), arm))
+        return None
+
+
+class _ExposureSteps:
+    """An auto-exposure that misjudges: 1-3 times a sequence the gain jumps by x0.55-1.6 and
+    recovers exponentially (time constant 4 frames)."""
+
+    def __init__(self, rng: np.random.Generator, frames: int) -> None:
+        count = int(rng.integers(1, 4))
+        self.steps = [(int(rng.integers(0, max(frames, 1))), float(rng.choice([rng.uniform(0.55, 0.8),
+                                                                                rng.uniform(1.25, 1.6)])))
+                      for _ in range(count)]
+
+    def gain(self, frame: int) -> float:
+        gain = 1.0
+        for start, factor in self.steps:
+            if frame >= start:
+                gain *= 1.0 + (factor - 1.0) * np.exp(-(frame - start) / 4.0)
+        return gain
+
+
+def blur_along(rgb: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``rgb`` averaged along the streak ``motion`` (du, dv pixels): a line kernel as long as the
+    motion, centred. Under a pixel of motion leaves the image as it is."""
+    length = float(np.hypot(*motion))
+    if length < 1.0:
+        return rgb
+    size = int(np.ceil(length)) | 1
+    kernel = np.zeros((size, size), np.float32)
+    c = size // 2
+    direction = motion / length
+    for s in np.linspace(-length / 2, length / 2, 4 * size):
+        kernel[round(c + s * direction[1]), round(c + s * direction[0])] += 1.0
+    return cv2.filter2D(rgb, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
 
 
 class _CameraPath:

@@ -5,8 +5,10 @@ Per object, the pixels of its label-head mask inside its box (or, when the mask 
 central half of the box) with a valid reading are back-projected. The network's viewing ray is
 kept and its depth replaced by the median depth of those points plus the object's mean half
 extent (a camera sees the near surface, the pose names the centre). Then a few iterations of
-point-to-point ICP (nearest model point by ``scipy.spatial.cKDTree`` in the object frame, the
-rigid fit by Kabsch's SVD) move the model onto the points, within a time bound per object.
+point-to-point ICP (nearest model point in the object frame, the rigid fit by Kabsch's SVD) move
+the model onto the points, within a time bound per object. Nearest points come from a lookup table
+over a box around the model (``ClosestPoints``, built once per class with ``scipy.spatial.cKDTree``):
+one array index per point instead of a tree search, which was most of the stage's time.
 Every failure keeps the RGB estimate and says why, so a bad depth image never costs a pose.
 """
 
@@ -24,11 +26,41 @@ from videopose_ros.inference.frames import DepthConfig
 
 
 @dataclass(frozen=True)
+class ClosestPoints:
+    """Each cubic cell's nearest model point, over the model's bounding box grown by ``margin`` of
+    its longest side on every side: a nearest-point query is one array lookup. The point returned
+    is the one nearest the cell's centre, so its distance exceeds the true nearest distance by at
+    most a cell's diagonal (``cells`` along the longest side: about 2 mm for a 10 cm object); query
+    points outside the box take the nearest cell on its surface."""
+
+    origin: np.ndarray  # (3,) the box's lowest corner
+    cell: float  # cell side, metres
+    index: np.ndarray  # (nx, ny, nz) int32: the nearest model point of each cell
+
+    @classmethod
+    def build(cls, points: np.ndarray, cells: int = 64, margin: float = 0.25) -> ClosestPoints:
+        low, high = points.min(axis=0), points.max(axis=0)
+        pad = margin * float(np.max(high - low))
+        low, high = low - pad, high + pad
+        cell = float(np.max(high - low)) / cells
+        shape = np.maximum(np.ceil((high - low) / cell).astype(int), 1)
+        centres = low + (np.indices(shape).reshape(3, -1).T + 0.5) * cell
+        _, index = cKDTree(points).query(centres)
+        return cls(low, cell, index.reshape(shape).astype(np.int32))
+
+    def nearest(self, query: np.ndarray) -> np.ndarray:
+        """The nearest model point's index for each row of ``query`` (n, 3)."""
+        cell = np.floor((query - self.origin) / self.cell).astype(np.intp)
+        np.clip(cell, 0, np.array(self.index.shape) - 1, out=cell)
+        return self.index[cell[:, 0], cell[:, 1], cell[:, 2]]
+
+
+@dataclass(frozen=True)
 class ObjectModel:
-    """An object's model points (M, 3, object frame, metres) with their search tree."""
+    """An object's model points (M, 3, object frame, metres) with their nearest-point table."""
 
     points: np.ndarray
-    tree: cKDTree
+    closest: ClosestPoints
     half_extent: float  # mean of the three half sizes: how far the near surface lies before the centre
 
     @classmethod
@@ -36,7 +68,15 @@ class ObjectModel:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if len(points) < 3 or not np.all(np.isfinite(points)):
             raise ValueError(f"model points must be at least 3 finite (x, y, z), got {points.shape}")
-        return cls(points, cKDTree(points), float(np.mean(np.ptp(points, axis=0)) / 2.0))
+        return cls(points, ClosestPoints.build(points), float(np.mean(np.ptp(points, axis=0)) / 2.0))
+
+    def query(self, local: np.ndarray, upper: float = float("inf")) -> tuple[np.ndarray, np.ndarray]:
+        """(distance, index) of each object-frame point's nearest model point, as
+        ``cKDTree.query`` gives them; distances beyond ``upper`` are infinite."""
+        index = self.closest.nearest(local)
+        distance = np.linalg.norm(local - self.points[index], axis=1)
+        distance[distance > upper] = np.inf
+        return distance, index
 
 
 @dataclass(frozen=True)
@@ -146,7 +186,7 @@ def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.nda
 def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel, config: DepthConfig,
             iterations: int = 5) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """``_icp`` from every rotation of ``starts`` (S, 3, 3) at once, ``iterations`` steps each, on
-    ``points``: one tree query and one batched SVD per step for all starts, instead of one per
+    ``points``: one nearest-point lookup and one batched SVD per step for all starts, instead of one per
     start (the Python calls, not the arithmetic, were the depth stage's cost)."""
     count, n = len(starts), len(points)
     R, T = starts.copy(), np.repeat(t[None], count, axis=0)
@@ -154,7 +194,7 @@ def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: Object
     enough = max(config.min_pixels // 2, 6)
     for _ in range(iterations):
         local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)  # R^T (p - t) per start
-        distance, index = model.tree.query(local.reshape(-1, 3), distance_upper_bound=radius)
+        distance, index = model.query(local.reshape(-1, 3), radius)
         inlier = np.isfinite(distance).reshape(count, n)
         weight = inlier.astype(np.float64)
         total = weight.sum(axis=1)
@@ -176,7 +216,7 @@ def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: Object
         R[live], T[live] = R_new[live], T_new[live]
         radius = max(config.inlier_m, 0.5 * radius)
     local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)
-    distance, _ = model.tree.query(local.reshape(-1, 3))
+    distance, _ = model.query(local.reshape(-1, 3))
     truncated = np.mean(np.minimum(distance.reshape(count, n), config.inlier_m) ** 2, axis=1)
     return [(R[i], T[i], float("nan"), float(truncated[i])) for i in range(count)]
 
@@ -222,7 +262,7 @@ def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
     rms = float("nan")
     for _ in range(config.icp_iterations):
         local = (points - t) @ R  # R^T (p - t), row by row
-        distance, index = model.tree.query(local, distance_upper_bound=radius)
+        distance, index = model.query(local, radius)
         inlier = np.isfinite(distance)
         if np.count_nonzero(inlier) < max(config.min_pixels // 2, 6):
             break
@@ -237,6 +277,6 @@ def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
         radius = max(config.inlier_m, 0.5 * radius)
         if step < 1e-4 or time.perf_counter() > deadline:
             break
-    distance, _ = model.tree.query((points - t) @ R)
+    distance, _ = model.query((points - t) @ R)
     truncated = float(np.mean(np.minimum(distance, config.inlier_m) ** 2))
     return R, t, rms, truncated

@@ -138,7 +138,11 @@ class PoseEstimator:
         """One step per ROI count from 1 to ``max_objects`` on a blank frame, then forget them
         (memory, stamps, stats): a runtime's first runs allocate, and OpenVINO compiles a graph
         per ROI count, which would otherwise slow a live stream's first frames (measured on
-        OpenVINO: 0.4 s for the first frame, and 19 of the first 25 frames at 30 Hz skipped)."""
+        OpenVINO: 0.4 s for the first frame, and 19 of the first 25 frames at 30 Hz skipped).
+        With depth, every class's nearest-point table is built here too (about 60 ms each)."""
+        if self.config.use_depth:
+            for name in self.classes:
+                self._object_model(name)
         cfg = self.backend.config
         h, w = cfg.input_height, cfg.input_width
         blank = np.zeros((h, w, 3), dtype=np.uint8)
