@@ -27,15 +27,18 @@ def test_stage_timer_accumulates_per_name() -> None:
 
 def test_bench_prints_json_for_each_case() -> None:
     out = subprocess.run(
-        [sys.executable, "-m", "videopose_ros.cli", "bench", "--configs", "cpu", "--objects", "1", "2",
+        [sys.executable, "-m", "videopose_ros.cli", "bench", "--configs", "cpu", "cpu_object", "--objects", "1", "2",
          "--repeats", "2", "--warmup", "0", "--json"],
         capture_output=True, text=True, check=True,
     )
     report = json.loads(out.stdout)
-    assert [r["objects"] for r in report["results"]] == [1, 2]
+    assert [(r["config"], r["objects"]) for r in report["results"]] == [
+        ("cpu", 1), ("cpu", 2), ("cpu_object", 1), ("cpu_object", 2)]
     for result in report["results"]:
         assert set(result["stages_ms"]) == set(STAGES)
-        assert all(v > 0 for v in result["stages_ms"].values())
+        branch = result["config"] == "cpu_object"  # only that configuration has the object branch
+        assert all(v > 0 for k, v in result["stages_ms"].items() if k != "object_branch" or branch)
+        assert (result["stages_ms"]["object_branch"] > 0) == branch
         # stages run inside the timed step; medians of parts may exceed the median total slightly
         assert sum(result["stages_ms"].values()) <= 1.5 * result["total_ms"]
         assert abs(result["fps"] - 1000.0 / result["total_ms"]) < 0.01
@@ -65,6 +68,11 @@ def test_bench_backends_reports_each_case_with_its_ratio_to_eager_torch(tmp_path
         torch_median = next(r["median_ms"] for r in rows if r["precision"] == "float32"
                             and r["objects"] == row["objects"])
         assert abs(row["ratio_to_torch"] - torch_median / row["median_ms"]) < 0.01
+    costs = json.loads(out.stdout)["backends"]["per_object"]
+    assert [c["precision"] for c in costs] == ["float32", "bfloat16"]
+    for cost in costs:
+        one, three = (r["median_ms"] for r in rows if r["precision"] == cost["precision"])
+        assert cost["per_object_ms"] == pytest.approx((three - one) / 2, abs=1e-3)
 
 
 def test_backend_specs_are_checked() -> None:

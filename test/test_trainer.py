@@ -57,6 +57,9 @@ def test_shipped_training_configs_load_and_follow_the_paper() -> None:
     paper = TrainConfig.from_yaml(REPO / "config" / "train_paper.yaml")
     assert paper.clip.clip_length == 10 and paper.clip.max_step == 10
     assert (paper.model.rotation, paper.model.tz) == ("egocentric", "absolute")
+    from videopose_ros.model import CPU_OBJECT
+
+    assert TrainConfig.from_yaml(REPO / "config" / "train_cpu_object.yaml").model == CPU_OBJECT  # what bench times
 
 
 def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:

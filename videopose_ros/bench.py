@@ -17,10 +17,10 @@ import torch
 
 from videopose_ros.backends import TorchBackend
 from videopose_ros.machine import machine_info
-from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
+from videopose_ros.model import CPU, CPU_OBJECT, PAPER, ModelConfig, Rois, VideoPose
 
-CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU}
-STAGES = ("encoder", "decoders", "roi_align", "warp", "temporal", "heads")
+CONFIGS: dict[str, ModelConfig] = {"paper": PAPER, "cpu": CPU, "cpu_object": CPU_OBJECT}
+STAGES = ("encoder", "decoders", "object_branch", "roi_align", "warp", "temporal", "heads")
 
 
 _CPU = torch.device("cpu")

@@ -3,9 +3,10 @@
 Each case streams one 640x480 frame (the size a camera gives) through ``PoseEstimator.step``, so
 resizing, normalisation, the dense part, the per-object part and the conversion of the outputs
 are all counted, with the temporal memory carried from step to step. The CPU configuration runs
-the shipped checkpoint; the paper configuration, which ships no weights, an untrained network
-(speed does not depend on the weights). Ratios are eager torch's median over the backend's,
-measured in the same run.
+the shipped checkpoint; the paper configuration and the CPU one with the object-resolution branch
+(``cpu_object``), which ship no weights, an untrained network (speed does not depend on the
+weights). Ratios are eager torch's median over the backend's, measured in the same run; the cost
+per object is the slope of the step time between the fewest and the most objects.
 """
 
 from __future__ import annotations
@@ -20,11 +21,12 @@ import torch
 
 from videopose_ros.backends import BACKENDS, PRECISIONS, available_cores, check_choice
 from videopose_ros.backends.onnx_export import cache_root
+from videopose_ros.bench import CONFIGS
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
 from videopose_ros.inference.engine import STAGES, PoseEstimator
 from videopose_ros.inference.frames import EngineFrame, ExternalBox
 from videopose_ros.machine import machine_info
-from videopose_ros.model import CPU, PAPER, VideoPose
+from videopose_ros.model import CPU, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 
 INPUT_SIZE = (640, 480)
@@ -50,19 +52,36 @@ class BackendSpec:
 
 
 def checkpoint_for(config_name: str) -> Path | None:
-    """The shipped checkpoint for ``cpu`` (None), an untrained paper network (made once, in the
-    cache, so that its export is found again) for ``paper``."""
+    """The shipped checkpoint for ``cpu`` (None), an untrained network of the configuration (made
+    once, in the cache, so that its export is found again) for the others."""
     if config_name == "cpu":
         model, _, _ = load_checkpoint()
         if model.config != CPU:
             raise ValueError("the shipped checkpoint is not of the CPU configuration")
         return None
-    path = cache_root() / "bench" / "paper_untrained.pt"
+    config = CONFIGS[config_name]
+    path = cache_root() / "bench" / f"{config_name}_untrained.pt"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         torch.manual_seed(0)
-        save_checkpoint(path, VideoPose(PAPER), [f"class_{i + 1}" for i in range(PAPER.num_classes)])
+        save_checkpoint(path, VideoPose(config), [f"class_{i + 1}" for i in range(config.num_classes)])
     return path
+
+
+def per_object_costs(rows: list[dict]) -> list[dict]:
+    """Per (config, backend): milliseconds each further object adds to a step, the slope between
+    the case with the fewest and the one with the most objects."""
+    costs = []
+    def key(row: dict) -> tuple[str, str, str]:
+        return row["config"], row["backend"], row["precision"]
+
+    for case in dict.fromkeys(map(key, rows)):
+        cases = sorted((r["objects"], r["median_ms"]) for r in rows if key(r) == case)
+        (low, low_ms), (high, high_ms) = cases[0], cases[-1]
+        if high > low:
+            costs.append({"config": case[0], "backend": case[1], "precision": case[2],
+                          "per_object_ms": round((high_ms - low_ms) / (high - low), 3)})
+    return costs
 
 
 def bench_frames(objects: int, count: int, classes: list[str]) -> list[EngineFrame]:
@@ -131,6 +150,7 @@ def bench_backends(specs: list[BackendSpec], configs: list[str], objects: list[i
         "machine": {**machine_info(), "threads": threads or available_cores(), "torch": torch.__version__},
         "input": f"{INPUT_SIZE[0]}x{INPUT_SIZE[1]}",
         "results": rows,
+        "per_object": per_object_costs(rows),
     }
 
 
@@ -145,4 +165,7 @@ def backends_table(report: dict) -> str:
         stages = " ".join(f"{r['stages_ms'][s]:9.2f}" for s in STAGES)
         lines.append(f"{r['config']:7} {label:18} {r['objects']:3d} {r['median_ms']:8.2f} {r['p95_ms']:8.2f} "
                      f"{r['fps']:7.2f} {ratio}  {stages}")
+    for cost in report.get("per_object", []):
+        label = cost["backend"] if cost["precision"] == "float32" else f"{cost['backend']}:{cost['precision']}"
+        lines.append(f"{cost['config']:7} {label:18} each further object: {cost['per_object_ms']:.2f} ms")
     return "\n".join(lines)

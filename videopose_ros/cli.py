@@ -463,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     play.set_defaults(run=_play)
 
     bench = sub.add_parser("bench", help="time the model's stages (median of repeated runs); --json for JSON")
-    bench.add_argument("--configs", nargs="+", choices=["cpu", "paper"], default=["paper", "cpu"],
+    bench.add_argument("--configs", nargs="+", choices=["cpu", "cpu_object", "paper"], default=["paper", "cpu"],
                        help="model configurations to time (default: paper cpu)")
     bench.add_argument("--objects", nargs="+", type=_positive, default=[1, 5], help="objects per frame (default: 1 5)")
     bench.add_argument("--repeats", type=_positive, default=10, help="timed runs per case (default 10)")

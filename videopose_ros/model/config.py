@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -88,3 +88,6 @@ CPU = ModelConfig(
     memory_channels=64, fused_channels=128, head_width=256, encoder_norm="batch",
     rotation="allocentric", tz="box_scale",
 )
+#: The CPU variant with the object-resolution branch (a 56x56 image crop per object) and the 6D
+#: rotation: what ``config/train_cpu_object.yaml`` trains.
+CPU_OBJECT = replace(CPU, object_crop=56, object_channels=128, rotation_form="6d")
