@@ -9,6 +9,7 @@ truth by class and best IoU; a ground-truth object without an estimate is a miss
 
 from __future__ import annotations
 
+import math
 import time
 from collections import defaultdict
 from collections.abc import Sequence
@@ -63,6 +64,15 @@ class EvalResult:
     rotation_errors_deg: list[float] = field(default_factory=list)  # matched objects of asymmetric classes
     translation_errors_m: list[float] = field(default_factory=list)  # every matched object
     tz_errors_m: list[float] = field(default_factory=list)
+    sequence: str = ""  # the sequence being scored: its objects also go to ``sequence_tables``
+    sequence_tables: dict[str, ResultsTable] = field(default_factory=dict)  # per sequence, for bootstraps
+
+    def record(self, class_name: str, add_error: float, adds_error: float) -> None:
+        """One object's errors (inf: a miss), in the table and in its sequence's table."""
+        self.table.add_result(class_name, add_error, adds_error)
+        if self.sequence not in self.sequence_tables:
+            self.sequence_tables[self.sequence] = ResultsTable(self.table.classes, self.table.symmetric)
+        self.sequence_tables[self.sequence].add_result(class_name, add_error, adds_error)
 
     def add_errors(self, class_name: str, R: np.ndarray, t: np.ndarray, R_gt: np.ndarray, t_gt: np.ndarray) -> None:
         """The rotation (asymmetric classes only: a symmetric one has no single right rotation),
@@ -178,11 +188,11 @@ def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[Obje
         name = classes[int(class_id) - 1]
         e = matches[g]
         if e is None:
-            result.table.add_miss(name)
+            result.record(name, math.inf, math.inf)
             continue
         R_gt, t_gt = frame.poses[g][:3, :3], frame.poses[g][:3, 3]
         R, t = estimates[e].rotation, estimates[e].translation
-        result.table.add_result(name, add(R, t, R_gt, t_gt, points[name]), adds(R, t, R_gt, t_gt, points[name]))
+        result.record(name, add(R, t, R_gt, t_gt, points[name]), adds(R, t, R_gt, t_gt, points[name]))
         result.add_errors(name, R, t, R_gt, t_gt)
 
 
@@ -212,6 +222,7 @@ def evaluate_dataset(
     with tqdm(total=total, disable=not progress, unit="frame", desc=f"eval {split}") as bar:
         for sequence, frame_ids in sequences.items():
             engine.reset("new sequence")
+            result.sequence = sequence
             for frame_id in frame_ids:
                 frame = load_frame(root, frame_id, dataset_classes)
                 estimates = engine.step(engine_frame(frame, classes, boxes, use_depth))
