@@ -122,3 +122,16 @@ def test_label_map_is_the_argmax_over_classes_first_class_on_ties() -> None:
     assert labels.dtype == np.int64
     np.testing.assert_array_equal(labels, logits.numpy().argmax(axis=0))
     assert labels[0, 0] == 0 and labels[5, 5] == 3
+
+
+def test_touching_objects_of_different_classes_are_separate_proposals() -> None:
+    """Two objects that touch (a shared edge, even overlapping boxes) but differ in class give one
+    proposal each, with each box around its own pixels only."""
+    label = np.zeros((40, 40), dtype=np.uint8)
+    label[10:30, 5:20] = 2
+    label[15:25, 20:35] = 11  # shares the column edge x = 19 | 20 with class 2
+    found = label_proposals(_logits(label), min_area=10)
+    assert sorted((p.class_id, p.area) for p in found) == [(2, 300), (11, 150)]
+    boxes = {p.class_id: p.box for p in found}
+    np.testing.assert_allclose(boxes[2], [4.5, 9.5, 19.5, 29.5])
+    np.testing.assert_allclose(boxes[11], [19.5, 14.5, 34.5, 24.5])
