@@ -2,11 +2,11 @@
 
 Each case streams one 640x480 frame (the size a camera gives) through ``PoseEstimator.step``, so
 resizing, normalisation, the dense part, the per-object part and the conversion of the outputs
-are all counted, with the temporal memory carried from step to step. The CPU configuration runs
-the shipped checkpoint; the paper configuration and the CPU one with the object-resolution branch
-(``cpu_object``), which ship no weights, an untrained network (speed does not depend on the
-weights). Ratios are eager torch's median over the backend's, measured in the same run; the cost
-per object is the slope of the step time between the fewest and the most objects.
+are all counted, with the temporal memory carried from step to step. The configuration of the
+shipped checkpoint runs it; the others (``paper``, ``cpu``, ``cpu_object``: the CPU one with the
+object-resolution branch) an untrained network (speed does not depend on the weights). Ratios
+are eager torch's median over the backend's, measured in the same run; the cost per object is
+the slope of the step time between the fewest and the most objects.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence
 from videopose_ros.inference.engine import STAGES, PoseEstimator
 from videopose_ros.inference.frames import EngineFrame, ExternalBox
 from videopose_ros.machine import machine_info
-from videopose_ros.model import CPU, VideoPose
+from videopose_ros.model import VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 
 INPUT_SIZE = (640, 480)
@@ -52,14 +52,11 @@ class BackendSpec:
 
 
 def checkpoint_for(config_name: str) -> Path | None:
-    """The shipped checkpoint for ``cpu`` (None), an untrained network of the configuration (made
-    once, in the cache, so that its export is found again) for the others."""
-    if config_name == "cpu":
-        model, _, _ = load_checkpoint()
-        if model.config != CPU:
-            raise ValueError("the shipped checkpoint is not of the CPU configuration")
-        return None
+    """The shipped checkpoint (None) where it is of the named configuration, else an untrained
+    network of it (made once, in the cache, so that its export is found again)."""
     config = CONFIGS[config_name]
+    if load_checkpoint()[0].config == config:
+        return None
     path = cache_root() / "bench" / f"{config_name}_untrained.pt"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
