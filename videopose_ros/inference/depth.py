@@ -30,8 +30,8 @@ class ClosestPoints:
     """Each cubic cell's nearest model point, over the model's bounding box grown by ``margin`` of
     its longest side on every side: a nearest-point query is one array lookup. The point returned
     is the one nearest the cell's centre, so its distance exceeds the true nearest distance by at
-    most a cell's diagonal (``cells`` along the longest side: about 2 mm for a 10 cm object); query
-    points outside the box take the nearest cell on its surface."""
+    most a cell's diagonal (``cells`` along the grown box's longest side: 2.3 mm cells for a 10 cm
+    object); query points outside the box take the nearest cell on its surface."""
 
     origin: np.ndarray  # (3,) the box's lowest corner
     cell: float  # cell side, metres
