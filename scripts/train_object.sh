@@ -6,7 +6,9 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-# Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores.
+# Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
+# (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
+# scripts/train_shipped.sh), never from scratch.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
@@ -35,8 +37,9 @@ for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
   if [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
+    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
-      schedule.clips_per_epoch=1600
+      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false
   else
     out=$runs/objB_$kind
     # joint: the encoder and decoders train too (dense stage on), from stage A's weights

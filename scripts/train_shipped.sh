@@ -1,30 +1,36 @@
 #!/usr/bin/env bash
-# The exact commands that made the shipped checkpoints (README, "Training"); hours on two cores.
-# Stage 1 trains the single-frame model; stage 2 starts both twins from it and trains them side by
-# side for the same number of steps (the same frames seen). STEPS is where stage 2 was stopped.
+# The exact commands that made the shipped checkpoints (docs/training.md); hours on two cores.
+# The object-resolution model (config/train_cpu_object.yaml, model.object_crop 56, 6D rotation):
+#   A  the object branch, temporal block and heads alone (no encoder), both twins side by side, one
+#      thread each, for the same wall-clock time (the single-frame twin runs more steps a second);
+#   D  the encoder and decoders alone (depth, labels) on single frames, both cores, warm-started
+#      from the previous shipped single-frame weights (commit 3fa602e);
+#   graft  each twin's pose part with D's encoder and decoders (no training step), then stripped.
+# The steps are where each run was stopped. Both A and D were stopped and resumed several times
+# (--resume); resuming continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
-STEPS="${STEPS:?set STEPS to the stage-2 step of the shipped snapshots (README)}"
+A_TEMPORAL=5557 A_SINGLE=5919 D_STEPS=5433
 data=out/data runs=out/runs
-# data: training scenes (seed 1), validation during training (seed 2), held-out test (seed 3)
-videopose synth $data/train --sequences 60 --frames 60 --seed 1 --width 320 --height 240
-videopose synth $data/val --sequences 5 --frames 40 --seed 2 --width 320 --height 240
-videopose synth $data/test --sequences 10 --frames 60 --seed 3 --width 320 --height 240
-# stage 1: single-frame, 2 threads; the paper's loss for 550 steps, then with the translation term
-videopose train --config config/train_cpu.yaml --out $runs/stage1_single_run model.temporal=none \
-  model.tz=roi_depth loss.translation=0 schedule.size_prior=false schedule.keep_every=500 \
-  schedule.max_steps=550
-videopose train --resume $runs/stage1_single_run/last.pt --out $runs/stage1_single_run loss.translation=1.0 \
-  schedule.max_steps=674
-videopose strip $runs/stage1_single_run/last.pt $runs/stage1_single.pt
-# stage 2: both twins from stage 1 with box-scale depth, one thread each, run side by side
+[ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+[ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 for kind in temporal single; do
-  temporal=rnn; [ $kind = single ] && temporal=none
-  videopose train --config config/train_cpu.yaml --out $runs/stage2_$kind model.temporal=$temporal \
-    schedule.init_from=$runs/stage1_single.pt schedule.threads=1 schedule.keep_every=200 \
-    schedule.max_steps="$STEPS" &
+  temporal=rnn steps=$A_TEMPORAL; [ $kind = single ] && temporal=none steps=$A_SINGLE
+  videopose train --config config/train_cpu_object.yaml --out $runs/objA_$kind --quiet model.temporal=$temporal \
+    schedule.threads=1 schedule.bf16=true schedule.clips_per_epoch=1600 schedule.max_steps=$steps &
 done
 wait
-videopose strip "$runs/stage2_temporal/step_$(printf %06d "$STEPS").pt" videopose_ros/weights/videopose_cpu.pt --half
-videopose strip "$runs/stage2_single/step_$(printf %06d "$STEPS").pt" videopose_ros/weights/videopose_cpu_single.pt --half
+git show 3fa602e:videopose_ros/weights/videopose_cpu_single.pt > $runs/paper_form_single.pt
+videopose train --config config/train_cpu_object.yaml --out $runs/objD --quiet model.temporal=none \
+  schedule.threads=2 schedule.bf16=true schedule.dense=true schedule.size_prior=false \
+  schedule.init_from=$runs/paper_form_single.pt schedule.keep_every=500 schedule.clips_per_epoch=4000 \
+  clip.clip_length=1 clip.max_step=1 loss.rotation_points=0 loss.log_tz=0 loss.center=0 schedule.max_steps=$D_STEPS
+for kind in temporal single; do
+  temporal=rnn; [ $kind = single ] && temporal=none
+  videopose train --config config/train_cpu_object.yaml --out $runs/graft_$kind --quiet model.temporal=$temporal \
+    schedule.size_prior=false schedule.init_from=$runs/objA_$kind/last.pt schedule.init_dense_from=$runs/objD/last.pt \
+    schedule.max_steps=0
+done
+videopose strip $runs/graft_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/graft_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
