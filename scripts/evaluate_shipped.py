@@ -6,7 +6,7 @@ accuracy-threshold curves, the key-frame-position ablation and the float16 check
         [--full-temporal CKPT --full-single CKPT]
 
 The held-out set is every frame of every sequence of ``--data`` (``image_sets/all.txt`` is
-written as the union of its train and val sets).
+written so).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from videopose_ros.data.ycb_video import load_classes, read_image_set
+from videopose_ros.data.ycb_video import load_classes, read_image_set, write_every_frame_set
 from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
 from videopose_ros.model import CPU, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint
@@ -40,8 +40,7 @@ def main() -> None:
     torch.set_num_threads(2)
     root, out = Path(args.data), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    everything = read_image_set(root, "train") + read_image_set(root, "val")
-    (root / "image_sets" / "all.txt").write_text("".join(f + "\n" for f in everything))
+    everything = read_image_set(root, write_every_frame_set(root))
     classes = load_classes(root)
     torch.manual_seed(0)
     models = {

@@ -22,7 +22,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from videopose_ros.data.ycb_video import list_frames, load_classes
+from videopose_ros.data.ycb_video import load_classes, write_every_frame_set
 from videopose_ros.evaluate import evaluate_dataset
 from videopose_ros.model import CPU, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint
@@ -30,12 +30,6 @@ from videopose_ros.weights import default_checkpoint
 
 STAGES = {"network alone": (False, "none"), "+ fusion": (False, "static"), "+ depth": (True, "none"),
           "+ depth + fusion": (True, "static")}
-
-
-def every_frame(root: Path) -> None:
-    sequences = sorted(p.name for p in (root / "data").iterdir() if p.is_dir())
-    frames = [f for s in sequences for f in list_frames(root, s)]
-    (root / "image_sets" / "all.txt").write_text("".join(f + "\n" for f in frames))
 
 
 def main() -> None:
@@ -56,7 +50,7 @@ def main() -> None:
     lines = ["| set | boxes | model | stages | ADD | ADD-S | <2cm | rotation median (deg) | translation median (cm) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for data in map(Path, args.data):
-        every_frame(data)
+        write_every_frame_set(data)
         classes = load_classes(data)
         for boxes in ("gt", "predicted"):
             for model_name, model in models.items():

@@ -24,7 +24,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from videopose_ros.compare import METRICS, paired_bootstrap
-from videopose_ros.data.ycb_video import list_frames, load_classes
+from videopose_ros.data.ycb_video import load_classes, write_every_frame_set
 from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
 from videopose_ros.model import CPU, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint
@@ -32,12 +32,6 @@ from videopose_ros.plots import plot_accuracy_curves
 
 POSITIONS = (1, 2, 5, 10, 15, 19)
 BASELINE = "box centre, 1 m"
-
-
-def every_frame(root: Path) -> None:
-    """``image_sets/all.txt``: every frame of every sequence, so that all of them are scored."""
-    sequences = sorted(p.name for p in (root / "data").iterdir() if p.is_dir())
-    (root / "image_sets" / "all.txt").write_text("".join(f + "\n" for s in sequences for f in list_frames(root, s)))
 
 
 def _cell(report: dict, key: str) -> str:
@@ -71,7 +65,7 @@ def main() -> None:
              ""]
     by_sequence: dict[tuple[str, str], dict] = {}
     for root in map(Path, args.data):
-        every_frame(root)
+        write_every_frame_set(root)
         classes = load_classes(root)
         for boxes in ("gt", "predicted"):
             lines += [f"## {root.name}, {'ground-truth' if boxes == 'gt' else 'label-head'} boxes", "",

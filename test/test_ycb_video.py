@@ -126,3 +126,12 @@ def test_model_points_and_image_sets_errors(synthetic_root: Path, tmp_path: Path
     (root / "classes.txt").unlink()
     with pytest.raises(ycb.DatasetError, match=r"classes\.txt: no such file"):
         ycb.load_classes(root)
+
+
+def test_every_frame_set_lists_each_frame_once_in_order(synthetic_root: Path, tmp_path: Path) -> None:
+    root = tmp_path / "ycb"
+    shutil.copytree(synthetic_root, root)
+    split = ycb.write_every_frame_set(root)
+    expected = [f"{p.parent.name}/{p.name[:6]}" for p in sorted((root / "data").glob("*/*-meta.mat"))]
+    assert ycb.read_image_set(root, split) == expected
+    assert set(expected) == set(ycb.read_image_set(root, "train")) | set(ycb.read_image_set(root, "val"))

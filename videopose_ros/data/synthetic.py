@@ -122,16 +122,21 @@ class SyntheticSequence:
         """(du, dv) pixels that the objects' centres move, on average, while the shutter is open
         (``open_share`` of the time since the previous frame; indoors a camera keeps it open about
         the whole frame time): the streak that motion blur draws."""
-        centres = np.array([o.object_to_world[:, 3] for o in self.objects_at(frame)]).reshape(-1, 4)
+        centres = self._centres_in_camera(frame, frame)
         if not len(centres):
             return np.zeros(2)
-        now = project((centres @ self.camera_pose(frame).T)[None, :, :3], self.K)[0]
-        before = project((centres @ self.camera_pose(max(frame - 1, 0)).T)[None, :, :3], self.K)[0]
+        now = project(centres[None], self.K)[0]
+        before = project(self._centres_in_camera(frame, max(frame - 1, 0))[None], self.K)[0]
         return open_share * (now - before).mean(axis=0)
 
-    def _nearest_z(self, frame: int) -> float:
+    def _centres_in_camera(self, frame: int, seen_from: int) -> np.ndarray:
+        """(N, 3) the objects' centres at ``frame`` in the camera of frame ``seen_from``."""
         centres = np.array([o.object_to_world[:, 3] for o in self.objects_at(frame)]).reshape(-1, 4)
-        return float((centres @ self.camera_pose(frame)[2]).min()) if len(centres) else 1.0
+        return (centres @ self.camera_pose(seen_from).T)[:, :3]
+
+    def _nearest_z(self, frame: int) -> float:
+        centres = self._centres_in_camera(frame, frame)
+        return float(centres[:, 2].min()) if len(centres) else 1.0
 
     def objects_at(self, frame: int) -> list[SceneObject]:
         """The scene at ``frame``: every object where it was placed, but the pushed one on its way."""

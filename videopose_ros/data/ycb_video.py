@@ -103,6 +103,14 @@ def list_frames(root: str | Path, sequence: str) -> list[str]:
     return sorted(f"{sequence}/{p.name.split('-')[0]}" for p in folder.glob("*-meta.mat"))
 
 
+def write_every_frame_set(root: str | Path, name: str = "all") -> str:
+    """Write ``image_sets/<name>.txt`` listing every frame of every sequence (to score a held-out
+    set whole) and return ``name``, the split to pass on."""
+    frames = [f for s in list_sequences(root) for f in list_frames(root, s)]
+    (Path(root) / "image_sets" / f"{name}.txt").write_text("".join(f + "\n" for f in frames))
+    return name
+
+
 def load_meta(root: str | Path, frame_id: str) -> dict[str, np.ndarray]:
     """The fields of ``meta.mat`` with YCB-Video's quirks normalised (shapes below)."""
     path = frame_path(root, frame_id, "meta.mat")

@@ -133,12 +133,27 @@ def object_points(depth: np.ndarray, K: np.ndarray, box: np.ndarray, mask: np.nd
 def kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rotation and translation that best map ``source`` (n, 3) onto ``target`` (n, 3) in the
     least-squares sense (Kabsch / Umeyama without scale), reflections excluded."""
-    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-    H = (source - mu_s).T @ (target - mu_t)
+    R, t = weighted_kabsch(source[None], target, np.ones((1, len(source))))
+    return R[0], t[0]
+
+
+def weighted_kabsch(source: np.ndarray, target: np.ndarray,
+                    weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``kabsch`` for S fits at once: ``source`` (S, n, 3) onto the same ``target`` (n, 3), each
+    point weighted by ``weight`` (S, n; 0 leaves it out). Returns R (S, 3, 3) and t (S, 3); a fit
+    with no weight at all is meaningless (callers skip it)."""
+    share = weight / np.maximum(weight.sum(axis=1), 1e-12)[:, None]
+    mu_s = np.einsum("sk,ski->si", share, source)
+    mu_t = share @ target
+    H = np.einsum("sk,ski,skj->sij", weight, source - mu_s[:, None], target[None] - mu_t[:, None])
     U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-    return R, mu_t - R @ mu_s
+    V, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    flip = np.sign(np.linalg.det(V @ Ut))
+    flip[flip == 0] = 1.0
+    D = np.repeat(np.eye(3)[None], len(source), axis=0)
+    D[:, 2, 2] = flip
+    R = V @ D @ Ut
+    return R, mu_t - np.einsum("sij,sj->si", R, mu_s)
 
 
 def near_band(points: np.ndarray, half_width: float) -> np.ndarray:
@@ -196,23 +211,11 @@ def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: Object
         local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)  # R^T (p - t) per start
         distance, index = model.query(local.reshape(-1, 3), radius)
         inlier = np.isfinite(distance).reshape(count, n)
-        weight = inlier.astype(np.float64)
-        total = weight.sum(axis=1)
-        live = total >= enough
+        live = inlier.sum(axis=1) >= enough
         if not live.any():
             break
         matched = model.points[np.where(inlier.reshape(-1), index, 0)].reshape(count, n, 3)
-        share = weight / np.maximum(total, 1.0)[:, None]
-        mu_s = np.einsum("sk,ski->si", share, matched)
-        mu_t = share @ points
-        H = np.einsum("sk,ski,skj->sij", weight, matched - mu_s[:, None], points[None] - mu_t[:, None])
-        U, _, Vt = np.linalg.svd(H)
-        flip = np.sign(np.linalg.det(np.swapaxes(Vt, 1, 2) @ np.swapaxes(U, 1, 2)))
-        flip[flip == 0] = 1.0
-        D = np.repeat(np.eye(3)[None], count, axis=0)
-        D[:, 2, 2] = flip
-        R_new = np.swapaxes(Vt, 1, 2) @ D @ np.swapaxes(U, 1, 2)
-        T_new = mu_t - np.einsum("sij,sj->si", R_new, mu_s)
+        R_new, T_new = weighted_kabsch(matched, points, inlier.astype(np.float64))
         R[live], T[live] = R_new[live], T_new[live]
         radius = max(config.inlier_m, 0.5 * radius)
     local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)
