@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from videopose_ros.metrics import ResultsTable
-from videopose_ros.plots import accuracy_curve, plot_accuracy_curves, read_log
+from videopose_ros.plots import accuracy_curve, plot_accuracy_curves, read_log, trained_terms
 
 TERMS = ("loss", "depth", "label", "pose", "reg", "inner_prod")
 
@@ -39,6 +39,14 @@ def test_plot_log_command_draws_a_picture(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     image = cv2.imread(str(out))
     assert image is not None and image.shape[0] > 400 and image.std() > 5
+
+
+def test_terms_weighted_zero_in_every_run_get_no_panel() -> None:
+    crop_stage = [{"kind": "step", "step": 1, "loss": 0.5, "depth": 0.0, "label": 0.0, "pose": 0.2},
+                  {"kind": "val", "step": 1, "depth": 3.0}]  # a validation record is no training term
+    joint = [{"kind": "step", "step": 1, "loss": 0.9, "depth": 0.0, "label": 0.3}]
+    assert trained_terms([crop_stage]) == ["loss", "pose"]
+    assert trained_terms([crop_stage, joint]) == ["loss", "label", "pose"]
 
 
 def test_damaged_log_line_is_named(tmp_path: Path) -> None:

@@ -41,21 +41,29 @@ def _smooth(values: np.ndarray, window: int) -> np.ndarray:
     return np.convolve(values, kernel, mode="valid")
 
 
+def trained_terms(runs: Sequence[Sequence[dict]]) -> list[str]:
+    """The loss terms that some run logged with a value other than zero: a term weighted 0 in every
+    run (the dense terms of the object-branch stage) gets no panel."""
+    return [t for t in LOSS_TERMS if any(r.get(t) for records in runs for r in records if r.get("kind") == "step")]
+
+
 def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Sequence[str] | None = None,
                       window: int = 25, offsets: Sequence[int] | None = None) -> None:
-    """One panel per loss term (moving average over ``window`` steps) and one with the validation
-    AUCs per epoch, for one or several runs (drawn over each other; ``offsets`` shift each run's
-    steps, e.g. for a run warm-started from another). Terms a run did not log are left out."""
+    """One panel per trained loss term (moving average over ``window`` steps) and one with the
+    validation AUCs per epoch, for one or several runs (drawn over each other; ``offsets`` shift
+    each run's steps, e.g. for a run warm-started from another)."""
     labels = list(labels) if labels else [Path(p).parent.name or str(p) for p in logs]
     offsets = list(offsets) if offsets else [0] * len(logs)
-    fig, axes = plt.subplots(3, 4, figsize=(17, 11))  # one panel per loss term, the total and validation
-    panels = [*LOSS_TERMS, "val"]
-    for run, (path, name, offset) in enumerate(zip(logs, labels, offsets, strict=True)):
-        records = read_log(path)
+    runs = [read_log(path) for path in logs]
+    terms = trained_terms(runs)
+    columns = 4
+    rows = -(-(len(terms) + 1) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(17, 3.7 * rows), squeeze=False)
+    for run, (records, name, offset) in enumerate(zip(runs, labels, offsets, strict=True)):
         steps = [r for r in records if r.get("kind") == "step"]
         vals = [r for r in records if r.get("kind") == "val"]
         colour = f"C{run}"
-        for ax, term in zip(axes.flat, LOSS_TERMS, strict=False):
+        for ax, term in zip(axes.flat, terms, strict=False):
             x = np.array([r["step"] + offset for r in steps if term in r])
             y = np.array([r[term] for r in steps if term in r])
             if len(x) == 0:
@@ -64,9 +72,9 @@ def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Seque
             ax.plot(x[len(x) - len(ys):], ys, color=colour, label=name)
             ax.set_title(term if term != "loss" else "total loss")
             ax.set_xlabel("step")
-            if term in ("pose", "depth", "loss"):
+            if term in ("pose", "depth", "loss") and np.all(ys > 0):
                 ax.set_yscale("log")
-        ax = axes.flat[len(LOSS_TERMS)]
+        ax = axes.flat[len(terms)]
         if vals:
             x = [r["step"] + offset for r in vals]
             for key, style in (("ALL ADD-S", "-"), ("ALL ADD", "--")):
@@ -75,10 +83,10 @@ def plot_training_log(logs: Sequence[str | Path], out: str | Path, labels: Seque
                             label=f"{name} {key.split()[-1]}")
         ax.set_title("validation AUC (ALL, %)")
         ax.set_xlabel("step")
-    for ax in axes.flat[: len(panels)]:
+    for ax in axes.flat[: len(terms) + 1]:
         if ax.has_data():
             ax.legend(fontsize=8)
-    for ax in axes.flat[len(panels):]:
+    for ax in axes.flat[len(terms) + 1:]:
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
