@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
-A_TEMPORAL=5557 A_SINGLE=5919 D_STEPS=5433
+A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
