@@ -6,6 +6,8 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
+#   STAGE=H bash scripts/train_object.sh   # stage A again, warm-started from the shipped twins, on scenes
+#                                          # with what single frames get wrong (occluders, blur, exposure, noise)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -19,6 +21,14 @@ STAGE="${STAGE:-A}"
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
+# the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
+hard="--occluders --motion-blur --exposure-changes --noise 4"
+if [ "$STAGE" = H ]; then
+  [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
+  [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
+  [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
+  [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
+fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
   # from the shipped single-frame weights; its encoder and decoders then go to both twins, so the
@@ -35,7 +45,13 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if [ "$STAGE" = A ]; then
+  if [ "$STAGE" = H ]; then
+    out=$runs/hardA_$kind
+    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=3.0e-4 \
+      data.root=$data/train_hard data.val_root=$data/val_hard
+  elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
