@@ -4,9 +4,12 @@ alike. Reports the median clip frames/s of each and its ratio to the first.
 
     .venv/bin/python scripts/bench_training.py --data out/data/train_obj --out docs/results/bench_training.json
 
+Where bf16 is emulated (no AVX-512 BF16 or AMX) its settings take minutes a step: ``--only float32``.
+
 The settings: the previous CPU model in float32 (the 8.1 clip frames/s that issue 16 starts from),
 the object-resolution model trained jointly (encoder and decoders too) in float32 and in bf16
-autocast, and its object-branch stage (no encoder; batch 8) in bf16.
+autocast, and its object-branch stage (no encoder; batch 8) in float32 and bf16 (bf16 pays only
+where the CPU computes it in hardware: AVX-512 BF16 or AMX; elsewhere it is emulated).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ SETTINGS = {
     "object model, joint, float32": ("train_cpu_object.yaml", ["schedule.batch_size=2", "schedule.dense=true"]),
     "object model, joint, bf16": ("train_cpu_object.yaml", ["schedule.batch_size=2", "schedule.dense=true",
                                                              "schedule.bf16=true"]),
+    "object model, object-branch stage, float32": ("train_cpu_object.yaml", ["schedule.batch_size=8"]),
     "object model, object-branch stage, bf16": ("train_cpu_object.yaml", ["schedule.batch_size=8",
                                                                            "schedule.bf16=true"]),
 }
@@ -46,12 +50,18 @@ def main() -> None:
     parser.add_argument("--data", required=True, help="a training set (YCB-Video layout)")
     parser.add_argument("--steps", type=int, default=8, help="timed steps per setting (after 2 untimed)")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--only", nargs="+", metavar="TEXT",
+                        help="run only the settings whose name contains one of these (e.g. 'object-branch')")
     parser.add_argument("--out", help="also write the JSON here")
     args = parser.parse_args()
+    settings = {name: setting for name, setting in SETTINGS.items()
+                if not args.only or any(text in name for text in args.only)}
+    if not settings:
+        parser.error(f"--only matches none of: {', '.join(SETTINGS)}")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     runs = {}
-    for name, (config_file, overrides) in SETTINGS.items():
+    for name, (config_file, overrides) in settings.items():
         config = apply_overrides(TrainConfig.from_yaml(REPO / "config" / config_file),
                                  [f"data.root={args.data}", "clip.clip_length=4", "clip.max_step=4", *overrides])
         clips = YCBVideoClips(config.data.root, config.data.split, config.clip, seed=0)

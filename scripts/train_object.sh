@@ -16,8 +16,11 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
-# data: training scenes (seed 11), validation for choosing (seed 12), held-out tests (seeds 13, 14)
-[ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+# bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
+# emulated and slower than float32 (docs/results/bench_training*.json). A resumed run keeps its own.
+bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
+# data: training scenes (seed 11; not needed by STAGE=H), validation for choosing (seed 12), held-out tests (seeds 13, 14)
+[ "$STAGE" = H ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
@@ -38,7 +41,7 @@ if [ "$STAGE" = D ]; then
     exec videopose train --resume $out/last.pt --out $out --quiet >> $out.out 2>&1
   fi
   exec videopose train --out $out --quiet --config config/train_cpu_object.yaml model.temporal=none \
-    schedule.threads=2 schedule.bf16=true schedule.dense=true schedule.size_prior=false \
+    schedule.threads=2 schedule.bf16=$bf16 schedule.dense=true schedule.size_prior=false \
     schedule.init_from=videopose_ros/weights/videopose_cpu_single.pt schedule.keep_every=500 \
     schedule.clips_per_epoch=4000 clip.clip_length=1 clip.max_step=1 \
     loss.rotation_points=0 loss.log_tz=0 loss.center=0 >> $out.out 2>&1
@@ -48,18 +51,18 @@ for kind in temporal single; do
   if [ "$STAGE" = H ]; then
     out=$runs/hardA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
-    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=3.0e-4 \
       data.root=$data/train_hard data.val_root=$data/val_hard
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
-    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false
   else
     out=$runs/objB_$kind
     # joint: the encoder and decoders train too (dense stage on), from stage A's weights
-    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=true \
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.dense=true schedule.size_prior=false schedule.init_from=$runs/objA_$kind/last.pt \
       schedule.init_dense_from=$runs/objD/last.pt \
       schedule.batch_size=2 schedule.clips_per_epoch=400 schedule.lr=5.0e-4 clip.clip_length=6 clip.max_step=6

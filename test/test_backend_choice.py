@@ -10,6 +10,7 @@ import pytest
 from videopose_ros.backends import choice
 from videopose_ros.backends.choice import choose_backend
 from videopose_ros.cli import main
+from videopose_ros.machine import cpu_description
 
 AMX = ("avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_bf16", "amx_int8")
 AVX512_BF16 = ("avx2", "avx512f", "avx512_bf16")
@@ -75,3 +76,10 @@ def test_the_cli_says_what_auto_picked(tmp_path: Path, capsys: pytest.CaptureFix
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith(f"videopose eval: {expected} (the CPU has ")
     assert err[1].startswith("videopose eval: error:")
+
+
+def test_bf16_hardware_is_read_from_the_cpu_flags() -> None:
+    assert choice.has_bf16_hardware(AMX) and choice.has_bf16_hardware(AVX512_BF16)
+    assert not choice.has_bf16_hardware(NO_BF16) and not choice.has_bf16_hardware(())
+    this_cpu = cpu_description()["cpu_flags"]
+    assert choice.has_bf16_hardware() == ("avx512_bf16" in this_cpu or "amx_bf16" in this_cpu)

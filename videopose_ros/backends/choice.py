@@ -31,6 +31,16 @@ def _installed(module: str) -> bool:
     return importlib.util.find_spec(module) is not None
 
 
+def has_bf16_hardware(cpu_flags: Collection[str] | None = None) -> bool:
+    """Whether the CPU computes bf16 in hardware (``cpu_flags``: default, read from /proc/cpuinfo);
+    also what decides whether bf16 autocast pays for training (``schedule.bf16``)."""
+    if cpu_flags is None:
+        from videopose_ros.machine import cpu_description
+
+        cpu_flags = cpu_description()["cpu_flags"]
+    return any(flag in cpu_flags for flag in BF16_FLAGS)
+
+
 def choose_backend(backend: str, precision: str, device: str = "cpu",
                    cpu_flags: Collection[str] | None = None) -> BackendChoice:
     """``backend`` and ``precision`` with ``auto`` replaced by this machine's best (``cpu_flags``:
@@ -41,11 +51,7 @@ def choose_backend(backend: str, precision: str, device: str = "cpu",
         return BackendChoice(backend, precision, "as configured")
     if backend == AUTO and device != "cpu":
         return BackendChoice("torch", "float32" if precision == AUTO else precision, f"device {device}")
-    if cpu_flags is None:
-        from videopose_ros.machine import cpu_description
-
-        cpu_flags = cpu_description()["cpu_flags"]
-    bf16 = any(flag in cpu_flags for flag in BF16_FLAGS)
+    bf16 = has_bf16_hardware(cpu_flags)
     hardware = "the CPU has bf16 hardware (AMX or AVX-512 BF16)" if bf16 else "the CPU has no bf16 hardware"
     if backend == AUTO:
         wanted = precision if precision != AUTO else ("bfloat16" if bf16 else "float32")
