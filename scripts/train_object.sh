@@ -17,7 +17,7 @@ source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
-# emulated and slower than float32 (docs/results/bench_training*.json). A resumed run keeps its own.
+# emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
 # data: training scenes (seed 11; not needed by STAGE=H), validation for choosing (seed 12), held-out tests (seeds 13, 14)
 [ "$STAGE" = H ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
