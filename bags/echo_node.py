@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -15,6 +14,7 @@ from vision_msgs.msg import Detection2DArray, Detection3DArray, LabelInfo
 
 from msg_adapters.sensors import image_from_cdr
 from msg_adapters.types import RclpyTypes, header, stamp_ns
+from videopose_ros.spinning import spin_until_shutdown
 
 NAME = "pose_node"  # answers where the live replay listens for pose_node
 
@@ -42,9 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     rclpy.init(args=argv)
     node = EchoNode()
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_shutdown(node)
     finally:
         node.destroy_node()
         if rclpy.ok():

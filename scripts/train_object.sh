@@ -8,6 +8,8 @@
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
 #   STAGE=H bash scripts/train_object.sh   # stage A again, warm-started from the shipped twins, on scenes
 #                                          # with what single frames get wrong (occluders, blur, exposure, noise)
+#   STAGE=M bash scripts/train_object.sh   # as H at the shipped run's decayed rate, the temporal twin with
+#                                          # feature dropout (the memory objective; the single twin without)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -20,13 +22,13 @@ STAGE="${STAGE:-A}"
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
 # data: training scenes (seed 11; not needed by STAGE=H), validation for choosing (seed 12), held-out tests (seeds 13, 14)
-[ "$STAGE" = H ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+[ "$STAGE" = H ] || [ "$STAGE" = M ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if [ "$STAGE" = H ]; then
+if [ "$STAGE" = H ] || [ "$STAGE" = M ]; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
@@ -54,6 +56,13 @@ for kind in temporal single; do
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=3.0e-4 \
       data.root=$data/train_hard data.val_root=$data/val_hard
+  elif [ "$STAGE" = M ]; then
+    out=$runs/memM_$kind
+    shipped=videopose_ros/weights/videopose_cpu.pt dropout=0.3
+    [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt dropout=0
+    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
+      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=1.1e-4 \
+      schedule.feature_dropout=$dropout data.root=$data/train_hard data.val_root=$data/val_hard
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt

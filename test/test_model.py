@@ -12,6 +12,7 @@ import torch
 
 from videopose_ros.geometry import make_pose
 from videopose_ros.model import CPU, PAPER, ModelConfig, Rois, VideoPose
+from videopose_ros.train import feature_dropout_mask
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
@@ -243,3 +244,36 @@ def test_the_object_branch_stage_sees_only_the_branch() -> None:
     assert staged.depth is None and staged.label_logits is None
     torch.testing.assert_close(staged.quaternion[:, 0], full.quaternion[:, 0], atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(staged.translation[:, 0], full.translation[:, 0], atol=1e-5, rtol=1e-5)
+
+
+def test_a_dropped_object_is_estimated_from_memory_alone() -> None:
+    """Feature dropout (training's memory objective): where an object's features are dropped, its
+    pose at that frame no longer depends on that frame's image, only on the memory; where kept, it
+    does. In the object-branch stage, as it trains: there the memory warp reads the true depth, not
+    the decoder's depth of the changed image."""
+    torch.manual_seed(0)
+    model = VideoPose(dataclasses.replace(TINY, object_crop=56, object_channels=16, rotation_form="6d")).eval()
+    torch.nn.init.normal_(model.heads.rot_out.weight, std=0.5)  # make outputs sensitive to the features
+    frames, K, poses, boxes, class_ids = _clip(B=1)
+    depth = torch.full((1, 4, 96, 128), 0.8)
+    keep = torch.ones(1, 4, 3)
+    keep[0, 2, 1] = 0.0  # object 1 at frame 2
+    changed = frames.clone()
+    changed[:, 2] = torch.rand_like(changed[:, 2])
+    with torch.no_grad():
+        base = model.forward_clip(frames, K, poses, boxes, class_ids, depth, roi_keep=keep)
+        other = model.forward_clip(changed, K, poses, boxes, class_ids, depth, roi_keep=keep)
+        all_kept = model.forward_clip(frames, K, poses, boxes, class_ids, depth, roi_keep=torch.ones(1, 4, 3))
+        plain = model.forward_clip(frames, K, poses, boxes, class_ids, depth)
+    torch.testing.assert_close(base.quaternion[0, 2, 1], other.quaternion[0, 2, 1])  # image unseen
+    assert not torch.allclose(base.quaternion[0, 2, 0], other.quaternion[0, 2, 0], atol=1e-6)  # seen
+    assert not torch.allclose(base.quaternion[0, 2, 1], plain.quaternion[0, 2, 1], atol=1e-6)
+    torch.testing.assert_close(all_kept.quaternion, plain.quaternion)
+
+
+def test_feature_dropout_keeps_the_first_frame_and_drops_at_its_rate() -> None:
+    keep = feature_dropout_mask((64, 6, 8), 0.3, torch.Generator().manual_seed(1))
+    assert set(keep.unique().tolist()) <= {0.0, 1.0}
+    assert (keep[:, 0] == 1).all()
+    dropped = 1 - keep[:, 1:].mean().item()
+    assert abs(dropped - 0.3) < 3 * (0.3 * 0.7 / keep[:, 1:].numel()) ** 0.5  # binomial, 3 sigma

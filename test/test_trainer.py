@@ -76,6 +76,11 @@ def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:
         apply_overrides(base, ["temporal=lstm"])
     with pytest.raises(ValueError, match="not key=value"):
         apply_overrides(base, ["temporal"])
+    assert apply_overrides(base, ["feature_dropout=0.3"]).schedule.feature_dropout == 0.3
+    with pytest.raises(ValueError, match="needs a temporal block with memory"):
+        apply_overrides(base, ["feature_dropout=0.3", "temporal=none"])
+    with pytest.raises(ValueError, match=r"must be in \[0, 1\)"):
+        apply_overrides(base, ["feature_dropout=1"])
 
 
 def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root: Path, tmp_path: Path) -> None:

@@ -66,6 +66,7 @@ from videopose_ros.inference.frames import FUSION_MODES, DepthConfig, EngineConf
 from videopose_ros.inference.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 from videopose_ros.owned_thread import start_owned_thread
+from videopose_ros.spinning import spin_until_shutdown
 
 THROTTLE_S = 5.0
 MAX_UNPAIRED = 8  # images waiting for their camera_info / detections
@@ -583,8 +584,8 @@ def main(argv: list[str] | None = None) -> None:
     node = None
     try:
         node = PoseNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_until_shutdown(node)
+    except (KeyboardInterrupt, ExternalShutdownException):  # while the node starts
         pass
     except (ValueError, OSError) as exc:  # bad parameters, checkpoint, export or cache folder
         print(f"pose_node: error: {exc}", file=sys.stderr)

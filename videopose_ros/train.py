@@ -44,17 +44,20 @@ def clip_loss(
     symmetric: torch.Tensor,
     dense: bool = True,
     bf16: bool = False,
+    roi_keep: torch.Tensor | None = None,
 ) -> LossTerms:
     """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the loss terms over
     all frames and all valid objects. ``dense=False``: the object-branch stage (no encoder or
     decoders; the memory is warped with the true depth; no depth or label loss). ``bf16``: the
-    forward pass under bfloat16 autocast (float32 weights, optimiser and loss)."""
+    forward pass under bfloat16 autocast (float32 weights, optimiser and loss). ``roi_keep``
+    (B, T, N): which objects' features reach the temporal block per frame (``feature_dropout_mask``)."""
     frames = batch["frames"]
     dtype = frames.dtype
     K = batch["K"].to(dtype)
     extra = () if dense else (batch["depth"].to(dtype),)
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-        out = model(frames, K, batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"], *extra)
+        out = model(frames, K, batch["camera_poses"].to(dtype), batch["boxes"].to(dtype), batch["class_ids"], *extra,
+                    roi_keep=roi_keep)
     if bf16:
         out = ClipOutput(*(None if x is None else x.float() for x in shallow_fields(out)))
     B, T, N = batch["boxes"].shape[:3]
@@ -78,6 +81,15 @@ def clip_loss(
         center_gt=center_gt,
         box_side=(boxes[:, 2:] - boxes[:, :2]).amax(dim=-1),
     )
+
+
+def feature_dropout_mask(shape: tuple[int, ...], rate: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    """(B, T, N) of 1 and 0: each object in each frame after the first is dropped with chance
+    ``rate``; the first frame is always kept, since its memory is still empty. Drawn from torch's
+    global generator by default, whose state a training checkpoint keeps."""
+    keep = (torch.rand(shape, generator=generator) >= rate).float()
+    keep[:, 0] = 1.0
+    return keep
 
 
 def make_optimizer(

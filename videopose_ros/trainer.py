@@ -42,7 +42,14 @@ from videopose_ros.model.checkpoint import (
     warm_start,
 )
 from videopose_ros.size_prior import apparent_sizes, set_box_scale_prior
-from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
+from videopose_ros.train import (
+    class_points,
+    clip_loss,
+    feature_dropout_mask,
+    make_optimizer,
+    make_scheduler,
+    symmetric_mask,
+)
 from videopose_ros.train_config import TrainConfig
 
 LAST = "last.pt"
@@ -271,7 +278,11 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
             tick = time.perf_counter()
             for batch in loader:
                 batch = {k: v.to(device) for k, v in batch.items()}
-                terms = clip_loss(trained, batch, points, symmetric, dense=sched.dense, bf16=sched.bf16)
+                keep = None
+                if sched.feature_dropout:
+                    keep = feature_dropout_mask(batch["boxes"].shape[:3], sched.feature_dropout).to(device)
+                terms = clip_loss(trained, batch, points, symmetric, dense=sched.dense, bf16=sched.bf16,
+                                  roi_keep=keep)
                 loss = terms.total(config.loss)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()

@@ -176,14 +176,19 @@ class VideoPose(nn.Module):
         K: torch.Tensor,
         camera_pose: torch.Tensor,
         state: TemporalState | None,
+        roi_keep: torch.Tensor | None = None,
     ) -> tuple[PoseOutput, TemporalState]:
         """ROI Align, warp of the previous memory, temporal block and heads for one frame.
 
         ``K`` (B, 3, 3) and ``camera_pose`` (B, 4, 4, world->camera) are per image; ``state`` holds
         one memory row per ROI in the same order (``None``: no history, memory starts at zero).
+        ``roi_keep`` (R,), 1 or 0 per ROI, multiplies its pooled features: a 0 leaves the temporal
+        block only the memory to estimate that ROI from (training's feature dropout).
         """
         with self._stage("roi_align"):
             features, cell_depth = self.pool(maps, rois)
+        if roi_keep is not None:
+            features = features * roi_keep.to(features.dtype)[:, None, None, None]
         K_roi = K[rois.batch_index]
         pose_roi = camera_pose[rois.batch_index]
         memory = None
@@ -215,9 +220,9 @@ class VideoPose(nn.Module):
         pose, new_state = self.temporal_step(maps, rois, K, camera_pose, state)
         return StepOutput(pose, maps, new_state)
 
-    def forward(self, *clip: torch.Tensor) -> ClipOutput:
+    def forward(self, *clip: torch.Tensor, roi_keep: torch.Tensor | None = None) -> ClipOutput:
         """``forward_clip``, so that wrappers such as DistributedDataParallel drive training."""
-        return self.forward_clip(*clip)
+        return self.forward_clip(*clip, roi_keep=roi_keep)
 
     def forward_clip(
         self,
@@ -227,6 +232,7 @@ class VideoPose(nn.Module):
         boxes: torch.Tensor,
         class_ids: torch.Tensor,
         depth: torch.Tensor | None = None,
+        roi_keep: torch.Tensor | None = None,
     ) -> ClipOutput:
         """A clip: frames (B, T, 3, H, W), K (B, 3, 3), camera poses (B, T, 4, 4), boxes (B, T, N, 4)
         and class ids (B, N) of the N objects present in every frame. The encoder runs over all
@@ -234,7 +240,10 @@ class VideoPose(nn.Module):
 
         ``depth`` (B, T, H, W), metres, given: the object-branch stage of training. The encoder and
         decoders are skipped, their ROI features read zeros and the memory is warped with this depth
-        (``dense_stage_maps``); ``depth`` and ``label_logits`` of the output are then None."""
+        (``dense_stage_maps``); ``depth`` and ``label_logits`` of the output are then None.
+
+        ``roi_keep`` (B, T, N), 1 or 0: per object and frame, whether its pooled features reach the
+        temporal block (``temporal_step``); None keeps all."""
         B, T = frames.shape[:2]
         N = class_ids.shape[1]
         if depth is None:
@@ -248,7 +257,8 @@ class VideoPose(nn.Module):
         for t in range(T):
             maps_t = FrameMaps(*(_frame(x, B, T, t) for x in shallow_fields(maps_all)))
             rois = Rois(boxes[:, t].reshape(-1, 4), batch_index, ids)
-            pose, state = self.temporal_step(maps_t, rois, K, camera_poses[:, t], state)
+            keep = None if roi_keep is None else roi_keep[:, t].reshape(-1)
+            pose, state = self.temporal_step(maps_t, rois, K, camera_poses[:, t], state, keep)
             outputs.append(pose)
         dense = depth is None
         return ClipOutput(
