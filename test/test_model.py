@@ -272,7 +272,7 @@ def test_a_dropped_object_is_estimated_from_memory_alone() -> None:
 
 
 def test_feature_dropout_keeps_the_first_frame_and_drops_at_its_rate() -> None:
-    keep = feature_dropout_mask((64, 6, 8), 0.3, torch.Generator().manual_seed(1))
+    keep = feature_dropout_mask((64, 6, 8), 0.3, seed=1)
     assert set(keep.unique().tolist()) <= {0.0, 1.0}
     assert (keep[:, 0] == 1).all()
     dropped = 1 - keep[:, 1:].mean().item()

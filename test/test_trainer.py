@@ -83,13 +83,21 @@ def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:
         apply_overrides(base, ["feature_dropout=1"])
 
 
-def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("dropout", [0.0, 0.5])
+def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root: Path, tmp_path: Path,
+                                                                 dropout: float) -> None:
+    """Also with feature dropout, whose masks come from the random state the checkpoint keeps."""
     whole = tmp_path / "whole"
-    train(tiny_config(synthetic_root, max_steps=6), whole, progress=False)
+    train(tiny_config(synthetic_root, max_steps=6, feature_dropout=dropout), whole, progress=False)
     part = tmp_path / "part"
-    train(tiny_config(synthetic_root, max_steps=3), part, progress=False)  # stops mid-epoch (4 steps each)
+    train(tiny_config(synthetic_root, max_steps=3, feature_dropout=dropout), part, progress=False)  # mid-epoch
     first = _weights(part / LAST)
-    train(tiny_config(synthetic_root, max_steps=6), part, resume=part / LAST, progress=False)
+    if dropout:  # the option reaches the training
+        train(tiny_config(synthetic_root, max_steps=3), tmp_path / "plain", progress=False)
+        plain = _weights(tmp_path / "plain" / LAST)
+        assert any(not torch.equal(first[k], plain[k]) for k in first)
+    train(tiny_config(synthetic_root, max_steps=6, feature_dropout=dropout), part, resume=part / LAST,
+          progress=False)
     resumed, straight = _weights(part / LAST), _weights(whole / LAST)
     assert any(not torch.equal(first[k], resumed[k]) for k in first)  # it did train on
     for key, value in straight.items():

@@ -83,11 +83,12 @@ def clip_loss(
     )
 
 
-def feature_dropout_mask(shape: tuple[int, ...], rate: float, generator: torch.Generator | None = None) -> torch.Tensor:
+def feature_dropout_mask(shape: tuple[int, ...], rate: float, seed: int) -> torch.Tensor:
     """(B, T, N) of 1 and 0: each object in each frame after the first is dropped with chance
-    ``rate``; the first frame is always kept, since its memory is still empty. Drawn from torch's
-    global generator by default, whose state a training checkpoint keeps."""
-    keep = (torch.rand(shape, generator=generator) >= rate).float()
+    ``rate``; the first frame is always kept, since its memory is still empty. Drawn from a
+    generator of its own seeded per step (``seed``), so that a resumed run draws the same masks
+    whatever else used torch's global generator."""
+    keep = (torch.rand(shape, generator=torch.Generator().manual_seed(seed)) >= rate).float()
     keep[:, 0] = 1.0
     return keep
 

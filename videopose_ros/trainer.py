@@ -280,7 +280,8 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
                 batch = {k: v.to(device) for k, v in batch.items()}
                 keep = None
                 if sched.feature_dropout:
-                    keep = feature_dropout_mask(batch["boxes"].shape[:3], sched.feature_dropout).to(device)
+                    keep = feature_dropout_mask(batch["boxes"].shape[:3], sched.feature_dropout,
+                                                seed=sched.seed * 2**32 + run.step).to(device)
                 terms = clip_loss(trained, batch, points, symmetric, dense=sched.dense, bf16=sched.bf16,
                                   roi_keep=keep)
                 loss = terms.total(config.loss)
