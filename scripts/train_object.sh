@@ -34,6 +34,11 @@ if [ "$STAGE" = H ] || [ "$STAGE" = M ]; then
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
+if [ "$STAGE" = M ]; then
+  # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
+  [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
+  [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
+fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
   # from the shipped single-frame weights; its encoder and decoders then go to both twins, so the
