@@ -55,18 +55,15 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if [ "$STAGE" = H ]; then
-    out=$runs/hardA_$kind
+  if [ "$STAGE" = H ] || [ "$STAGE" = M ]; then
+    # H at lr 3e-4; M at the shipped run's decayed rate, the temporal twin with feature dropout
+    out=$runs/hardA_$kind lr=3.0e-4 dropout=0
+    if [ "$STAGE" = M ]; then
+      out=$runs/memM_$kind lr=1.1e-4; [ $kind = single ] || dropout=0.3
+    fi
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
-      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=3.0e-4 \
-      data.root=$data/train_hard data.val_root=$data/val_hard
-  elif [ "$STAGE" = M ]; then
-    out=$runs/memM_$kind
-    shipped=videopose_ros/weights/videopose_cpu.pt dropout=0.3
-    [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt dropout=0
-    set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
-      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=1.1e-4 \
+      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=$lr \
       schedule.feature_dropout=$dropout data.root=$data/train_hard data.val_root=$data/val_hard
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind

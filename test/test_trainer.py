@@ -86,7 +86,7 @@ def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:
 @pytest.mark.parametrize("dropout", [0.0, 0.5])
 def test_resumed_run_reaches_the_weights_of_an_uninterrupted_one(synthetic_root: Path, tmp_path: Path,
                                                                  dropout: float) -> None:
-    """Also with feature dropout, whose masks come from the random state the checkpoint keeps."""
+    """Also with feature dropout, whose masks are seeded per step."""
     whole = tmp_path / "whole"
     train(tiny_config(synthetic_root, max_steps=6, feature_dropout=dropout), whole, progress=False)
     part = tmp_path / "part"
