@@ -10,6 +10,8 @@
 #                                          # with what single frames get wrong (occluders, blur, exposure, noise)
 #   STAGE=M bash scripts/train_object.sh   # as H at the shipped run's decayed rate, the temporal twin with
 #                                          # feature dropout (the memory objective; the single twin without)
+#   STAGE=N bash scripts/train_object.sh   # as M, on the default and the harder scenes merged (seeds 11 and 31),
+#                                          # warm-started from stage M's twins (the shipped ones where those are lost)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -28,13 +30,14 @@ bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if [ "$STAGE" = H ] || [ "$STAGE" = M ]; then
+if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-if [ "$STAGE" = M ]; then
+[ "$STAGE" = N ] && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -55,16 +58,21 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if [ "$STAGE" = H ] || [ "$STAGE" = M ]; then
-    # H at lr 3e-4; M at the shipped run's decayed rate, the temporal twin with feature dropout
-    out=$runs/hardA_$kind lr=3.0e-4 dropout=0
-    if [ "$STAGE" = M ]; then
+  if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
+    # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout
+    out=$runs/hardA_$kind lr=3.0e-4 dropout=0 train=$data/train_hard
+    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
+    init=$shipped
+    if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
       out=$runs/memM_$kind lr=1.1e-4; [ $kind = single ] || dropout=0.3
     fi
-    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
+    if [ "$STAGE" = N ]; then
+      out=$runs/mixN_$kind train=$data/train_mix
+      [ -f $runs/memM_$kind/last.pt ] && init=$runs/memM_$kind/last.pt
+    fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
-      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false schedule.lr=$lr \
-      schedule.feature_dropout=$dropout data.root=$data/train_hard data.val_root=$data/val_hard
+      schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
+      schedule.feature_dropout=$dropout data.root=$train data.val_root=$data/val_hard
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt

@@ -28,6 +28,13 @@ def _synth(args: argparse.Namespace) -> None:
     print(summary.format())
 
 
+def _merge(args: argparse.Namespace) -> None:
+    from videopose_ros.data.merge import merge_datasets
+
+    counts = merge_datasets(args.out, args.sources)
+    print(f"wrote {args.out}: " + ", ".join(f"{name} {n} frames" for name, n in counts.items()))
+
+
 def _preview(args: argparse.Namespace) -> None:
     from videopose_ros.data.preview import save_preview
     from videopose_ros.data.ycb_video import list_frames
@@ -345,6 +352,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="sudden exposure jumps (x0.55-1.6) that recover over about 10 frames")
     synth.add_argument("--quiet", action="store_true", help="no progress bar")
     synth.set_defaults(run=_synth)
+
+    merge = sub.add_parser("merge", help="join datasets (same classes and models) into one, linking their sequences")
+    merge.add_argument("out", help="output dataset root (must not exist)")
+    merge.add_argument("sources", nargs="+", help="dataset roots, at least two; sequences renumbered in this order")
+    merge.set_defaults(run=_merge)
 
     preview = sub.add_parser("preview", help="plot frames of a sequence: colour with GT poses, depth, label")
     preview.add_argument("root", help="dataset root (YCB-Video layout)")

@@ -1,0 +1,78 @@
+"""Join several datasets in YCB-Video's layout into one, without copying frames.
+
+Used to train on scenes of several kinds at once (``videopose merge``), e.g. the default synthetic
+scenes with the harder ones (occluders, blur, exposure, noise). The sequences are renumbered in the
+order of the sources and linked, not copied; ``image_sets/<name>.txt`` lists, renumbered, the frames
+of every source's set of that name. The sources must share their classes and their objects, since a
+class id and its points mean one object in a training run: the model points may be other samples of
+the same surface (synthetic datasets of other seeds), so their bounding boxes must agree within
+``EXTENT_TOLERANCE_M``; the merged dataset links the first source's models.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from videopose_ros.data.ycb_video import (
+    DatasetError,
+    list_sequences,
+    load_classes,
+    load_model_points,
+    read_image_set,
+)
+
+EXTENT_TOLERANCE_M = 0.002  # bounding-box corners of one class's model points in two sources
+
+
+def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]:
+    """Write the merged dataset at ``out`` (which must not exist yet) and return, per image set,
+    the number of frames it lists. Raises ``DatasetError`` naming the source that does not fit."""
+    out = Path(out)
+    roots = [Path(s).resolve() for s in sources]
+    if len(roots) < 2:
+        raise DatasetError(f"{out}: merging needs at least two datasets, got {len(roots)}")
+    if out.exists():
+        raise DatasetError(f"{out}: already exists; merge writes a new dataset")
+    classes = load_classes(roots[0])
+    for root in roots[1:]:
+        if load_classes(root) != classes:
+            raise DatasetError(f"{root / 'classes.txt'}: other classes than {roots[0] / 'classes.txt'}")
+        for name in classes:
+            first, other = (load_model_points(r, name) for r in (roots[0], root))
+            gap = max(np.abs(first.min(0) - other.min(0)).max(), np.abs(first.max(0) - other.max(0)).max())
+            if gap > EXTENT_TOLERANCE_M:
+                raise DatasetError(f"{root / 'models' / name / 'points.xyz'}: another object than in {roots[0]} "
+                                   f"(bounding boxes {gap * 1000:.1f} mm apart)")
+    set_names = sorted({p.stem for root in roots for p in (root / "image_sets").glob("*.txt")})
+    renamed: list[dict[str, str]] = []
+    number = 0
+    for root in roots:
+        sequences = list_sequences(root)
+        renamed.append({s: f"{number + i:04d}" for i, s in enumerate(sequences)})
+        number += len(sequences)
+    if number > 10000:
+        raise DatasetError(f"{out}: {number} sequences do not fit four-digit sequence names")
+    sets: dict[str, list[str]] = {}
+    for set_name in set_names:
+        lines = sets.setdefault(set_name, [])
+        for root, names in zip(roots, renamed, strict=True):
+            if not (root / "image_sets" / f"{set_name}.txt").is_file():
+                continue
+            for frame_id in read_image_set(root, set_name):
+                sequence, index = frame_id.split("/")
+                if sequence not in names:
+                    raise DatasetError(f"{root / 'image_sets' / (set_name + '.txt')}: {frame_id} is not on disk")
+                lines.append(f"{names[sequence]}/{index}")
+    (out / "data").mkdir(parents=True)
+    (out / "image_sets").mkdir()
+    (out / "classes.txt").write_text("".join(f"{name}\n" for name in classes))
+    os.symlink(roots[0] / "models", out / "models", target_is_directory=True)
+    for root, names in zip(roots, renamed, strict=True):
+        for old, new in names.items():
+            os.symlink(root / "data" / old, out / "data" / new, target_is_directory=True)
+    for set_name, lines in sets.items():
+        (out / "image_sets" / f"{set_name}.txt").write_text("".join(f"{line}\n" for line in lines))
+    return {set_name: len(lines) for set_name, lines in sets.items()}
