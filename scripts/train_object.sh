@@ -61,8 +61,7 @@ for kind in temporal single; do
   if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
     # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout
     out=$runs/hardA_$kind lr=3.0e-4 dropout=0 train=$data/train_hard
-    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
-    init=$shipped
+    init=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && init=videopose_ros/weights/videopose_cpu_single.pt
     if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
       out=$runs/memM_$kind lr=1.1e-4; [ $kind = single ] || dropout=0.3
     fi

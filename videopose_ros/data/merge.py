@@ -37,11 +37,12 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]
     if out.exists():
         raise DatasetError(f"{out}: already exists; merge writes a new dataset")
     classes = load_classes(roots[0])
+    first_points = {name: load_model_points(roots[0], name) for name in classes}
     for root in roots[1:]:
         if load_classes(root) != classes:
             raise DatasetError(f"{root / 'classes.txt'}: other classes than {roots[0] / 'classes.txt'}")
-        for name in classes:
-            first, other = (load_model_points(r, name) for r in (roots[0], root))
+        for name, first in first_points.items():
+            other = load_model_points(root, name)
             gap = max(np.abs(first.min(0) - other.min(0)).max(), np.abs(first.max(0) - other.max(0)).max())
             if gap > EXTENT_TOLERANCE_M:
                 raise DatasetError(f"{root / 'models' / name / 'points.xyz'}: another object than in {roots[0]} "
@@ -55,17 +56,7 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]
         number += len(sequences)
     if number > 10000:
         raise DatasetError(f"{out}: {number} sequences do not fit four-digit sequence names")
-    sets: dict[str, list[str]] = {}
-    for set_name in set_names:
-        lines = sets.setdefault(set_name, [])
-        for root, names in zip(roots, renamed, strict=True):
-            if not (root / "image_sets" / f"{set_name}.txt").is_file():
-                continue
-            for frame_id in read_image_set(root, set_name):
-                sequence, index = frame_id.split("/")
-                if sequence not in names:
-                    raise DatasetError(f"{root / 'image_sets' / (set_name + '.txt')}: {frame_id} is not on disk")
-                lines.append(f"{names[sequence]}/{index}")
+    sets = {set_name: _renumbered_set(roots, renamed, set_name) for set_name in set_names}
     (out / "data").mkdir(parents=True)
     (out / "image_sets").mkdir()
     (out / "classes.txt").write_text("".join(f"{name}\n" for name in classes))
@@ -76,3 +67,18 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]
     for set_name, lines in sets.items():
         (out / "image_sets" / f"{set_name}.txt").write_text("".join(f"{line}\n" for line in lines))
     return {set_name: len(lines) for set_name, lines in sets.items()}
+
+
+def _renumbered_set(roots: list[Path], renamed: list[dict[str, str]], set_name: str) -> list[str]:
+    """The frame ids of every source's ``image_sets/<set_name>.txt``, with the merged sequence names."""
+    lines = []
+    for root, names in zip(roots, renamed, strict=True):
+        path = root / "image_sets" / f"{set_name}.txt"
+        if not path.is_file():
+            continue
+        for frame_id in read_image_set(root, set_name):
+            sequence, index = frame_id.split("/")
+            if sequence not in names:
+                raise DatasetError(f"{path}: {frame_id} is not on disk")
+            lines.append(f"{names[sequence]}/{index}")
+    return lines
