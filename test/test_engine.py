@@ -100,6 +100,41 @@ def test_tracks_keep_their_ids_and_memory_changes_the_output(synthetic_root: Pat
     assert any(not np.allclose(alone[c], first[c]) for c in alone)
 
 
+def test_grown_rois_are_what_the_network_sees_and_the_outputs_keep_the_detectors_boxes(
+        synthetic_root: Path, model: VideoPose) -> None:
+    """``roi_growth`` on a stream with memory gives the poses (and track ids) of boxes grown by hand
+    (width and height by the share, about the centre), while the published boxes stay as given."""
+    classes = load_classes(synthetic_root)
+    frames = _frames(synthetic_root, classes)[:4]
+    share = 0.1
+    growing = PoseEstimator(model, classes, EngineConfig(roi_growth=share))
+    by_hand = PoseEstimator(model, classes, EngineConfig(roi_growth=0.0))
+    plain = PoseEstimator(model, classes)
+    moved = False
+    for i, frame in enumerate(frames):
+        given = _external(frame, classes)
+        grown = []
+        for det in given:
+            (x1, y1, x2, y2), (w, h) = det.box, det.box[2:] - det.box[:2]
+            grown.append(ExternalBox(det.class_name, np.array([x1 - share * w / 2, y1 - share * h / 2,
+                                                               x2 + share * w / 2, y2 + share * h / 2]), det.score))
+        out = growing.step(EngineFrame(frame.rgb, frame.K, i / 30, frame.camera_pose, given))
+        ref = by_hand.step(EngineFrame(frame.rgb, frame.K, i / 30, frame.camera_pose, grown))
+        tight = plain.step(EngineFrame(frame.rgb, frame.K, i / 30, frame.camera_pose, given))
+        assert [p.class_id for p in out] == [p.class_id for p in ref]
+        boxes = {d.class_name: d.box for d in given}
+        for a, b, c in zip(out, ref, tight, strict=True):
+            assert a.track_id == b.track_id
+            np.testing.assert_allclose(a.translation, b.translation, atol=1e-5)
+            np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-5)
+            np.testing.assert_allclose(a.box, boxes[a.class_name], atol=1e-9)
+            moved |= not (np.allclose(a.translation, c.translation, atol=1e-4)
+                          and np.allclose(a.rotation, c.rotation, atol=1e-4))
+    assert moved  # the growth reached the network
+    with pytest.raises(ValueError, match="roi_growth"):
+        EngineConfig(roi_growth=-0.1)
+
+
 def test_a_warmed_up_engine_streams_as_a_fresh_one(synthetic_root: Path, model: VideoPose) -> None:
     classes = load_classes(synthetic_root)
     frames = _frames(synthetic_root, classes)

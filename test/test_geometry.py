@@ -6,6 +6,8 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from hypothesis import given
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from videopose_ros import geometry as g
@@ -118,3 +120,14 @@ def test_look_at_faces_the_target_with_image_y_down() -> None:
     assert above[1] < 0  # higher in the world is up in the image (smaller v)
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
     assert np.isclose(np.linalg.det(T[:3, :3]), 1.0)
+
+
+@given(st.lists(st.tuples(st.floats(-500, 500), st.floats(-500, 500), st.floats(0.1, 400), st.floats(0.1, 400)),
+                min_size=1, max_size=8), st.floats(0.0, 1.0))
+def test_grow_boxes_keeps_the_centre_and_scales_the_sides(rows: list, share: float) -> None:
+    x, y, w, h = np.array(rows).T
+    boxes = np.stack([x, y, x + w, y + h], axis=1)
+    grown = g.grow_boxes(boxes, share)
+    np.testing.assert_allclose(grown[:, :2] + grown[:, 2:], boxes[:, :2] + boxes[:, 2:], atol=1e-9)
+    np.testing.assert_allclose(grown[:, 2] - grown[:, 0], w * (1 + share), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(grown[:, 3] - grown[:, 1], h * (1 + share), rtol=1e-9, atol=1e-9)

@@ -12,7 +12,7 @@ from bags.reader import BagError
 from videopose_ros.backends.choice import AUTO, BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.errors import CheckpointError
-from videopose_ros.inference.frames import FUSION_MODES
+from videopose_ros.inference.frames import DEFAULT_ROI_GROWTH, FUSION_MODES
 
 
 def _synth(args: argparse.Namespace) -> None:
@@ -124,6 +124,9 @@ def _add_stage_arguments(parser: argparse.ArgumentParser, fusion: str = "none", 
                         f"none: each frame alone, as the paper scores it (default {fusion})")
     if table:
         parser.add_argument("--all-classes", action="store_true", help="print a row for every class, seen or not")
+        parser.add_argument("--roi-growth", type=float, default=DEFAULT_ROI_GROWTH, metavar="SHARE",
+                            help="share of each box's width and height added before the network, which was trained "
+                            f"on loose boxes (pose_node's roi_growth; default {DEFAULT_ROI_GROWTH})")
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -136,10 +139,11 @@ def _eval(args: argparse.Namespace) -> None:
     checkpoint = args.checkpoint or default_checkpoint()
     model, classes = open_backend(checkpoint, args.backend, args.device, args.precision, args.threads)
     result = evaluate_dataset(model, classes, args.data, split=args.split, boxes=args.boxes, device=args.device,
-                              progress=not args.quiet, use_depth=args.depth, fusion=args.fusion)
+                              progress=not args.quiet, use_depth=args.depth, fusion=args.fusion,
+                              roi_growth=args.roi_growth)
     report = result.to_dict()
     report.update(checkpoint=str(checkpoint), backend=args.backend, precision=args.precision, depth=args.depth,
-                  fusion=args.fusion)
+                  fusion=args.fusion, roi_growth=args.roi_growth)
     print(result.table.to_markdown(all_classes=args.all_classes))
     print(_error_line(report))
     extra = f"label mIoU {report['label_mIoU']:.1f} %"
@@ -149,7 +153,7 @@ def _eval(args: argparse.Namespace) -> None:
     if args.positions:
         by_position = evaluate_positions(model, classes, args.data, args.positions, split=args.split,
                                          boxes=args.boxes, device=args.device, max_keyframes=args.max_keyframes,
-                                         progress=not args.quiet)
+                                         progress=not args.quiet, roi_growth=args.roi_growth)
         report["positions"] = {str(p): row for p, row in by_position.items()}
         print("key-frame position in a 20-frame clip (ALL):")
         print(positions_markdown(by_position))
@@ -215,11 +219,12 @@ def _replay(args: argparse.Namespace) -> None:
         root = models_root(args.bags, args.models)
         points = {name: load_model_points(root, name) for name in model_classes(args.checkpoint)}
         engine = PoseEstimator.from_checkpoint(args.checkpoint, device=args.device,
-                                               config=EngineConfig(use_depth=args.depth, fusion=args.fusion),
+                                               config=EngineConfig(use_depth=args.depth, fusion=args.fusion,
+                                                                   roi_growth=args.roi_growth),
                                                backend=args.backend, precision=args.precision, threads=args.threads,
                                                model_points=points)
         report = replay(args.bags, engine, boxes=args.boxes, models=args.models, progress=not args.quiet)
-    report.update(depth=args.depth, fusion=args.fusion)
+    report.update(depth=args.depth, fusion=args.fusion, roi_growth=args.roi_growth)
     print(report_markdown(report, all_classes=args.all_classes))
     print(_error_line(report))
     if args.live:
@@ -271,7 +276,8 @@ def _replay_live(args: argparse.Namespace) -> dict:
     log = Path(args.node_log)
     run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log,
                    parameters={"backend": args.backend, "precision": args.precision, "threads": args.threads or 0,
-                               "use_depth": args.depth, "fusion": args.fusion})
+                               "use_depth": args.depth, "fusion": args.fusion,
+                               "roi_growth": args.roi_growth})
     report = score_live(args.bags[0], run, classes, args.models)
     if args.record:
         recording = write_recording(args.record, run)

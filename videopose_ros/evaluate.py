@@ -23,7 +23,7 @@ from tqdm import tqdm
 from videopose_ros.backends import InferenceBackend
 from videopose_ros.data.ycb_video import Frame, list_frames, load_classes, load_frame, load_model_points, read_image_set
 from videopose_ros.inference.engine import PoseEstimator
-from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
+from videopose_ros.inference.frames import DEFAULT_ROI_GROWTH, EngineConfig, EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.inference.proposals import DEFAULT_MIN_AREA, box_iou, match_to_ground_truth
 from videopose_ros.metrics import SYMMETRIC_CLASSES, ResultsTable, add, adds
 from videopose_ros.model import VideoPose
@@ -199,11 +199,12 @@ def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[Obje
 def evaluate_dataset(
     model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, split: str = "keyframe",
     boxes: str = "gt", device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
-    use_depth: bool = False, fusion: str = "none",
+    use_depth: bool = False, fusion: str = "none", roi_growth: float = DEFAULT_ROI_GROWTH,
 ) -> EvalResult:
     """Run every sequence of ``split`` as video and score the split's frames; ``model`` is a network
     (run eagerly on a copy) or an inference backend. ``use_depth`` and ``fusion`` switch the
-    engine's stages after the network (the network alone by default, as the paper scores it)."""
+    engine's stages after the network (the network alone by default, as the paper scores it);
+    ``roi_growth`` is the engine's (``EngineConfig``)."""
     if boxes not in BOX_MODES:
         raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
     root = Path(root)
@@ -214,7 +215,7 @@ def evaluate_dataset(
     sequences = {s: list_frames(root, s) for s in plan}
     points = {name: load_model_points(root, name) for name in classes}
     result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes)
-    settings = EngineConfig(min_area=min_area, use_depth=use_depth, fusion=fusion)
+    settings = EngineConfig(min_area=min_area, use_depth=use_depth, fusion=fusion, roi_growth=roi_growth)
     engine = PoseEstimator(model, list(classes), settings, device, model_points=points)
     cfg = engine.backend.config
     total = sum(len(f) for f in sequences.values())
@@ -238,7 +239,7 @@ def evaluate_dataset(
 def evaluate_positions(
     model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, positions: Sequence[int],
     split: str = "keyframe", boxes: str = "gt", device: str = "cpu", clip_length: int = 20,
-    max_keyframes: int | None = None, progress: bool = True,
+    max_keyframes: int | None = None, progress: bool = True, roi_growth: float = DEFAULT_ROI_GROWTH,
 ) -> dict[int, dict]:
     """The paper's key-frame-position ablation: for each position p, each scored key frame is the
     p-th frame of a clip of consecutive frames (memory fresh at the clip's start, p - 1 frames of
@@ -258,7 +259,7 @@ def evaluate_positions(
     if not keys:
         raise ValueError(f"{root}: no key frame of {split!r} has {clip_length - 1} frames before it")
     results = {p: EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes) for p in positions}
-    engine = PoseEstimator(model, list(classes), EngineConfig(fusion="none"), device)
+    engine = PoseEstimator(model, list(classes), EngineConfig(fusion="none", roi_growth=roi_growth), device)
     with tqdm(total=len(keys) * sum(positions), disable=not progress, unit="frame", desc="positions") as bar:
         for ids, key in keys:
             frames: dict[int, Frame] = {}

@@ -198,6 +198,14 @@ def scale_pixels(uv: Array, sx: float, sy: float) -> Array:
     return (uv + 0.5) * scale - 0.5
 
 
+def grow_boxes(boxes: np.ndarray, fraction: float) -> np.ndarray:
+    """Boxes (..., 4 x1 y1 x2 y2) with ``fraction`` of their width and height added, half on each
+    side (the centre kept)."""
+    boxes = np.asarray(boxes, dtype=np.float64)
+    half = 0.5 * fraction * (boxes[..., 2:] - boxes[..., :2])
+    return np.concatenate([boxes[..., :2] - half, boxes[..., 2:] + half], axis=-1)
+
+
 def look_at(eye: Array, target: Array, up: Array = (0.0, 0.0, 1.0)) -> np.ndarray:
     """World->camera pose of an optical-frame camera (x right, y down, z forward) at ``eye`` facing ``target``."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))

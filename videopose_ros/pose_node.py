@@ -62,7 +62,14 @@ from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
 from videopose_ros.inference.engine import EncodedImage, PoseEstimator
-from videopose_ros.inference.frames import FUSION_MODES, DepthConfig, EngineConfig, EngineFrame, ObjectPose
+from videopose_ros.inference.frames import (
+    DEFAULT_ROI_GROWTH,
+    FUSION_MODES,
+    DepthConfig,
+    EngineConfig,
+    EngineFrame,
+    ObjectPose,
+)
 from videopose_ros.inference.motion import PoseBuffer
 from videopose_ros.overlay import draw_overlay
 from videopose_ros.owned_thread import start_owned_thread
@@ -229,6 +236,8 @@ class PoseNode(Node):
         number("min_score", 0.0, 0.0, 1.0, "objects scoring less are not reported")
         number("sync_tolerance_s", 0.01, 0.0, 1.0, "largest stamp difference paired as one frame (s)")
         number("max_gap_s", 1.0, 0.0, 60.0, "a longer gap between frames resets the memory (s)")
+        number("roi_growth", DEFAULT_ROI_GROWTH, 0.0, 1.0, "share of each box's width and height added before the "
+               "network (trained on loose boxes); the published boxes stay as found")
         self.declare_parameter("odom_extrinsic", [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], ParameterDescriptor(
             description="static transform child frame of odom <- camera optical frame: x y z qx qy qz qw",
             read_only=True))
@@ -259,7 +268,7 @@ class PoseNode(Node):
     def _params(self) -> dict:
         p = {name: self.get_parameter(name).value for name in (
             "checkpoint", "device", "backend", "precision", "threads", "warm_up_objects", "classes", "min_score",
-            "sync_tolerance_s", "max_gap_s", "odom_extrinsic", "input_qos", "rectified", "use_detections",
+            "sync_tolerance_s", "max_gap_s", "roi_growth", "odom_extrinsic", "input_qos", "rectified", "use_detections",
             "encode_early", "use_depth", "icp_max_ms", "fusion", "per_class_topics", "publish_tf", "publish_overlay")}
         p["classes"] = [c for c in p["classes"] if c]
         try:  # auto resolved here, where a bad name is refused
@@ -407,6 +416,7 @@ class PoseNode(Node):
         choice = p["backend_choice"]
         engine = PoseEstimator.from_checkpoint(p["checkpoint"] or None, device=p["device"],
                                                config=EngineConfig(min_score=p["min_score"], max_gap_s=p["max_gap_s"],
+                                                                   roi_growth=p["roi_growth"],
                                                                    use_depth=p["use_depth"], fusion=p["fusion"],
                                                                    depth=DepthConfig(max_ms=p["icp_max_ms"] or None)),
                                                backend=choice.backend, precision=choice.precision,

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
-from videopose_ros.geometry import matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
+from videopose_ros.geometry import grow_boxes, matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
 from videopose_ros.inference.depth import ObjectModel, refine_with_depth, spread_rotations
 from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.inference.fusion import TrackFusion, pose_covariance, ray_covariance
@@ -255,10 +255,13 @@ class PoseEstimator:
             self.memory.age()
             clock.lap("outputs")
             return []
-        box_t = torch.as_tensor(boxes, dtype=torch.float32, device=self.device)
+        # the network (and the tracks, whose boxes its state carries) sees the ROIs as loose as in
+        # training; the outputs and the depth stage keep the detector's boxes
+        roi_boxes = grow_boxes(boxes, self.config.roi_growth)
+        box_t = torch.as_tensor(roi_boxes, dtype=torch.float32, device=self.device)
         rois = Rois(box_t, torch.zeros(len(class_ids), dtype=torch.long, device=self.device),
                     torch.as_tensor(class_ids, device=self.device))
-        track_ids = self.memory.associate(class_ids, boxes, scores)
+        track_ids = self.memory.associate(class_ids, roi_boxes, scores)
         state = self.memory.state(track_ids, box_t, camera_pose[0], self.memory_shape)
         pose, new_state = self.backend.objects(maps, rois, K, camera_pose, state)
         clock.lap("objects")

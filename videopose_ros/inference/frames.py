@@ -10,6 +10,11 @@ import numpy as np
 
 FUSION_MODES = ("static", "none")
 DEFAULT_MIN_AREA = 30  # label-head proposals: fewest pixels at the model input (320x240: a 6x5 patch)
+# Share of each ROI's width and height added before the network. Training grows the ground-truth
+# boxes by a random 0-20 % (clip.box_growth), so the network knows loose boxes; the tight ones of
+# box.txt or the label head read as too small, and Tz (from the box's size) as too far. Chosen on
+# validation seeds 12 and 32 (docs/results/roi_growth/).
+DEFAULT_ROI_GROWTH = 0.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,7 @@ class EngineConfig:
     min_iou: float = 0.1  # box overlap that continues a track
     min_area: int = DEFAULT_MIN_AREA  # proposal components smaller than this (model-input pixels) are ignored
     max_per_class: int | None = 1  # proposals per class (YCB-Video shows each class once)
+    roi_growth: float = DEFAULT_ROI_GROWTH  # ROIs grown by this share before the network (outputs keep the boxes)
     use_depth: bool = False  # measure the translation in the frame's depth image and refine with ICP
     fusion: str = "static"  # "static": fuse each track in the world frame when odometry is known; "none"
     depth: DepthConfig = field(default_factory=lambda: DepthConfig())
@@ -68,6 +74,8 @@ class EngineConfig:
     uncertainty: UncertaintyModel = field(default_factory=lambda: UncertaintyModel())
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.roi_growth <= 1.0:
+            raise ValueError(f"roi_growth must lie in [0, 1], got {self.roi_growth}")
         if self.fusion not in FUSION_MODES:
             raise ValueError(f"fusion must be one of {', '.join(FUSION_MODES)}, got {self.fusion!r}")
 
