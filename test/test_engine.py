@@ -47,7 +47,7 @@ def test_any_image_size_gives_what_the_model_gives_on_its_own_input(synthetic_ro
     big = cv2.resize(frame.rgb, (640, 480), interpolation=cv2.INTER_NEAREST)
     K_big = scale_intrinsics(frame.K, 2.0, 2.0)
     boxes_big = [ExternalBox(b.class_name, scale_pixels(b.box, 2.0, 2.0), b.score) for b in _external(frame, classes)]
-    engine = PoseEstimator(model, classes)
+    engine = PoseEstimator(model, classes, EngineConfig(roi_growth=0.0))  # grown ROIs: their own test below
     poses = engine.step(EngineFrame(big, K_big, 0.0, frame.camera_pose, boxes_big))
     # the same by hand: resize to 128x96, scale K and the boxes, one model step without memory
     sx, sy = 128 / 640, 96 / 480

@@ -14,7 +14,7 @@ DEFAULT_MIN_AREA = 30  # label-head proposals: fewest pixels at the model input 
 # boxes by a random 0-20 % (clip.box_growth), so the network knows loose boxes; the tight ones of
 # box.txt or the label head read as too small, and Tz (from the box's size) as too far. Chosen on
 # validation seeds 12 and 32 (docs/results/roi_growth/).
-DEFAULT_ROI_GROWTH = 0.0
+DEFAULT_ROI_GROWTH = 0.06
 
 
 @dataclass(frozen=True)
