@@ -15,6 +15,7 @@
     min_score: 0.0             # objects scoring less are not reported
     sync_tolerance_s: 0.01     # largest image / camera_info / detections stamp difference paired
     max_gap_s: 1.0             # a longer gap between frames resets the memory
+    roi_growth: 0.06           # share of each box's width and height added before the network (trained on loose boxes)
     odom_extrinsic: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # odom child frame <- camera optical: x y z qx qy qz qw
     input_qos: sensor_data     # sensor_data (best effort) or reliable
     rectified: false           # rectified images: intrinsics from camera_info P instead of K

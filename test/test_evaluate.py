@@ -27,7 +27,7 @@ from videopose_ros.evaluate import (
 )
 from videopose_ros.geometry import matrix_to_quat
 from videopose_ros.inference.engine import PoseEstimator
-from videopose_ros.inference.frames import ObjectPose
+from videopose_ros.inference.frames import DEFAULT_ROI_GROWTH, ObjectPose
 from videopose_ros.metrics import ResultsTable
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
@@ -156,3 +156,7 @@ def test_eval_command_writes_the_table_and_refuses_a_bad_checkpoint(synthetic_ro
     bad = subprocess.run([*command[:7], str(tmp_path / "broken.pt"), "--quiet"], capture_output=True, text=True,
                          timeout=120)
     assert bad.returncode == 2 and "broken.pt" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    assert report["roi_growth"] == DEFAULT_ROI_GROWTH
+    wrong = subprocess.run([*command[:10], "--roi-growth", "1.5", "--quiet"], capture_output=True, text=True,
+                           timeout=120)
+    assert wrong.returncode == 2 and "roi_growth" in wrong.stderr and len(wrong.stderr.strip().splitlines()) == 1
