@@ -6,19 +6,21 @@
 #   D  the encoder and decoders alone (depth, labels) on single frames, both cores, warm-started
 #      from the previous shipped single-frame weights (commit 3fa602e);
 #   graft  each twin's pose part with D's encoder and decoders (no training step), then stripped:
-#      the shipped single-frame twin, and the temporal model that M and N start from;
-#   M  the temporal model's pose part on the harder scenes (seed 31) with feature dropout 0.3, lr 1.1e-4,
-#      one thread, float32; run with the code of commit fb95dbe, whose dropout masks come from torch's
-#      global generator (later code draws them per step, so the same command draws other masks);
-#   N  M's weights on the default and the harder scenes merged, same settings, current code; stripped,
-#      it is the shipped temporal model (docs/results/stage_n/decision_rule.md says why its
-#      single-frame twin of stages M and N was not shipped).
+#      the weights that M starts from;
+#   M  both twins' pose parts on the harder scenes (seed 31), lr 1.1e-4, one thread each, float32, the
+#      temporal twin with feature dropout 0.3; run with the code of commit fb95dbe, whose dropout masks
+#      come from torch's global generator (later code draws them per step, so the same command draws
+#      other masks for the temporal twin);
+#   N  M's weights on the default and the harder scenes merged, same settings, current code; stopped
+#      and resumed across two sessions (the temporal twin's first 1,032 steps shipped on their own
+#      before, docs/results/stage_n/); stripped, they are the shipped twins (docs/results/stage_n2/).
 # The steps are where each run was stopped. Both A and D were stopped and resumed several times
 # (--resume); resuming continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
-A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433 M_STEPS=843 N_STEPS=1032
+A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
+M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -40,18 +42,23 @@ for kind in temporal single; do
     schedule.max_steps=0
 done
 videopose strip $runs/graft_temporal/last.pt $runs/graft_temporal.pt --half
-videopose strip $runs/graft_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose strip $runs/graft_single/last.pt $runs/graft_single.pt --half
 hard="--occluders --motion-blur --exposure-changes --noise 4"
 [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
 [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
 [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard
 for stage in M N; do
-  init=$runs/graft_temporal.pt train=$data/train_hard steps=$M_STEPS
-  [ $stage = N ] && init=$runs/memM_temporal/last.pt train=$data/train_mix steps=$N_STEPS
-  out=$runs/memM_temporal; [ $stage = N ] && out=$runs/mixN_temporal
-  videopose train --config config/train_cpu_object.yaml --out $out --quiet model.temporal=rnn schedule.threads=1 \
-    schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false \
-    schedule.lr=1.1e-4 schedule.feature_dropout=0.3 data.root=$train data.val_root=$data/val_hard \
-    schedule.max_steps=$steps
+  for kind in temporal single; do
+    temporal=rnn dropout=0.3 m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL
+    [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE
+    init=$runs/graft_$kind.pt train=$data/train_hard steps=$m_steps out=$runs/memM_$kind
+    [ $stage = N ] && init=$runs/memM_$kind/last.pt train=$data/train_mix steps=$n_steps out=$runs/mixN_$kind
+    videopose train --config config/train_cpu_object.yaml --out $out --quiet model.temporal=$temporal \
+      schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init \
+      schedule.size_prior=false schedule.lr=1.1e-4 schedule.feature_dropout=$dropout data.root=$train \
+      data.val_root=$data/val_hard schedule.max_steps=$steps &
+  done
+  wait
 done
 videopose strip $runs/mixN_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/mixN_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
