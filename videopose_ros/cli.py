@@ -116,7 +116,8 @@ def _error_line(report: dict) -> str:
 
 
 def _add_stage_arguments(parser: argparse.ArgumentParser, fusion: str = "none", table: bool = True) -> None:
-    """--depth and --fusion: the engine's stages after the network, as pose_node's parameters."""
+    """--depth and --fusion: the engine's stages after the network, as pose_node's parameters; with
+    ``table`` (the scoring commands) also --all-classes and --roi-growth."""
     parser.add_argument("--depth", action="store_true",
                         help="measure each translation in the depth image and refine with ICP (pose_node's use_depth)")
     parser.add_argument("--fusion", choices=FUSION_MODES, default=fusion,
