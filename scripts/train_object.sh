@@ -12,6 +12,8 @@
 #                                          # feature dropout (the memory objective; the single twin without)
 #   STAGE=N bash scripts/train_object.sh   # as M, on the default and the harder scenes merged (seeds 11 and 31),
 #                                          # warm-started from stage M's twins (the shipped ones where those are lost)
+#   STAGE=O bash scripts/train_object.sh   # as N, warm-started from stage N's twins at its final rate, both
+#                                          # twins without feature dropout (the temporal twin trained on all features)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -30,14 +32,14 @@ bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
+if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ]; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-[ "$STAGE" = N ] && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
+{ [ "$STAGE" = N ] || [ "$STAGE" = O ]; } && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ]; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -58,8 +60,9 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
-    # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout
+  if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ]; then
+    # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout;
+    # O at the rate N ended on, without dropout
     out=$runs/hardA_$kind lr=3.0e-4 dropout=0 train=$data/train_hard
     init=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && init=videopose_ros/weights/videopose_cpu_single.pt
     if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
@@ -68,6 +71,10 @@ for kind in temporal single; do
     if [ "$STAGE" = N ]; then
       out=$runs/mixN_$kind train=$data/train_mix
       [ -f $runs/memM_$kind/last.pt ] && init=$runs/memM_$kind/last.pt
+    fi
+    if [ "$STAGE" = O ]; then
+      out=$runs/mixO_$kind train=$data/train_mix lr=7.0e-5 dropout=0
+      [ -f $runs/mixN_$kind/last.pt ] && init=$runs/mixN_$kind/last.pt
     fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
