@@ -289,7 +289,8 @@ class PoseEstimator:
             for i, track_id in enumerate(track_ids):
                 estimate = np.eye(4)
                 estimate[:3, :3], estimate[:3, 3] = rotations[i], translations[i]
-                outcome = self.fusion.update(int(track_id), estimate, covariances[i], world_to_camera)
+                outcome = self.fusion.update(int(track_id), estimate, covariances[i], world_to_camera,
+                                             refined=bool(measured[i]))
                 rotations[i], translations[i] = outcome.pose[:3, :3], outcome.pose[:3, 3]
                 covariances[i] = outcome.covariance
                 self.stats.fusion_outliers += int(outcome.outlier)

@@ -116,6 +116,9 @@ class FusionConfig:
 
     gate_chi2: float = 16.27  # squared Mahalanobis distance over 3 dof: 99.9 % of inliers pass
     max_outliers: int = 3  # this many gated translations in a row: the object moved, the track restarts
+    #: a depth-refined rotation further than this from the fused one is not fused (another mode of
+    #: ICP: a flipped fit); ``max_outliers`` such in a row re-start the rotation from the newest
+    rotation_gate_deg: float = 30.0
     process_translation_m: float = 0.002  # random walk per frame allowed to a "static" object
     process_rotation_rad: float = 0.01
 

@@ -9,8 +9,13 @@ viewing ray; views from other directions shrink the fused covariance across it.
 
 Gating: an estimate whose translation lies beyond ``gate_chi2`` (squared Mahalanobis distance of
 the innovation) is an outlier and not fused; ``max_outliers`` in a row mean the object was moved
-or the track was wrong, and the track starts over from the newest estimate. A rotation outlier
-alone is skipped, never a restart: rotations of symmetric objects jump by design.
+or the track was wrong, and the track starts over from the newest estimate. A rotation beyond
+``gate_chi2`` is not fused. A rotation refined by ICP against the depth image errs by another
+mode (a flipped fit), not by noise to average: one further than ``rotation_gate_deg`` from the
+fused one is not fused, and ``max_outliers`` such in a row re-start the rotation alone from the
+newest (a wrong first fit, an object turned in place); the position is kept. The network's own
+rotations scatter about the truth with long tails: averaging them all scores higher than gating
+them (docs/results/fusion_rotation/).
 
 The fused pose is returned in the current camera frame, with its covariance rotated there.
 """
@@ -54,6 +59,7 @@ class FusedTrack:
     rotation: np.ndarray  # 3 x 3 object -> world
     rotation_cov: np.ndarray  # 3 x 3 about world axes
     outliers: int = 0  # gated translations in a row
+    rotation_outliers: int = 0  # gated rotations in a row (their translations fused)
     fused: int = 1  # estimates fused since the track (re)started
 
 
@@ -92,9 +98,10 @@ class TrackFusion:
         return pose
 
     def update(self, track_id: int, object_to_camera: np.ndarray, covariance: np.ndarray,
-               world_to_camera: np.ndarray) -> FusionOutcome:
+               world_to_camera: np.ndarray, refined: bool = False) -> FusionOutcome:
         """Fuse one estimate (4 x 4 object -> camera, 6 x 6 camera-frame covariance) of track
-        ``track_id`` seen from a camera at ``world_to_camera``."""
+        ``track_id`` seen from a camera at ``world_to_camera``; ``refined``: its rotation came from
+        ICP against the depth image (gated by angle)."""
         cam_to_world = np.linalg.inv(world_to_camera)
         R_wc = cam_to_world[:3, :3]
         position = R_wc @ object_to_camera[:3, 3] + cam_to_world[:3, 3]
@@ -121,11 +128,7 @@ class TrackFusion:
                 track.outliers = 0
                 track.position, track.position_cov = _kalman(track.position, track.position_cov, innovation,
                                                              position_cov)
-                delta = Rotation.from_matrix(rotation @ track.rotation.T).as_rotvec()
-                S_r = track.rotation_cov + rotation_cov
-                if delta @ np.linalg.solve(S_r, delta) <= cfg.gate_chi2:
-                    correction, track.rotation_cov = _kalman(np.zeros(3), track.rotation_cov, delta, rotation_cov)
-                    track.rotation = Rotation.from_rotvec(correction).as_matrix() @ track.rotation
+                self._fuse_rotation(track, rotation, rotation_cov, refined)
                 track.fused += 1
         pose = self.predict(track_id, world_to_camera)
         R_cw = world_to_camera[:3, :3]
@@ -133,6 +136,25 @@ class TrackFusion:
         out_cov[:3, :3] = _symmetric(R_cw @ track.position_cov @ R_cw.T)
         out_cov[3:, 3:] = _symmetric(R_cw @ track.rotation_cov @ R_cw.T)
         return FusionOutcome(pose, out_cov, outlier, restarted)
+
+    def _fuse_rotation(self, track: FusedTrack, rotation: np.ndarray, rotation_cov: np.ndarray,
+                       refined: bool) -> None:
+        """Fuse one world-frame rotation into ``track``, or gate it; a refined one gated
+        ``max_outliers`` times in a row re-starts the rotation."""
+        cfg = self.config
+        delta = Rotation.from_matrix(rotation @ track.rotation.T).as_rotvec()
+        S_r = track.rotation_cov + rotation_cov
+        within = not refined or np.linalg.norm(delta) <= np.radians(cfg.rotation_gate_deg)
+        if within and delta @ np.linalg.solve(S_r, delta) <= cfg.gate_chi2:
+            track.rotation_outliers = 0
+            correction, track.rotation_cov = _kalman(np.zeros(3), track.rotation_cov, delta, rotation_cov)
+            track.rotation = Rotation.from_rotvec(correction).as_matrix() @ track.rotation
+            return
+        if not refined:
+            return
+        track.rotation_outliers += 1
+        if track.rotation_outliers >= cfg.max_outliers:
+            track.rotation, track.rotation_cov, track.rotation_outliers = rotation, rotation_cov, 0
 
 
 def _kalman(state: np.ndarray, cov: np.ndarray, innovation: np.ndarray,
