@@ -32,6 +32,10 @@ def _estimate(world_to_camera: np.ndarray, error_along_ray: float) -> np.ndarray
     return pose
 
 
+def _rotation_error_deg(pose: np.ndarray, truth: Rotation) -> float:
+    return float(np.degrees((Rotation.from_matrix(pose[:3, :3]) * truth.inv()).magnitude()))
+
+
 def test_ray_covariance_is_long_on_the_ray_and_narrow_across_it() -> None:
     t = np.array([0.3, -0.2, 0.9])
     cov = ray_covariance(t, along=0.1, lateral=0.01)
@@ -92,12 +96,7 @@ def test_rotation_is_fused_on_the_tangent_space() -> None:
         estimate[:3, :3] = (Rotation.from_rotvec(rng.normal(0.0, np.radians(10), 3)) * truth).as_matrix()
         estimate[:3, 3] = [0.0, 0.0, 1.0]
         outcome = fusion.update(3, estimate, pose_covariance(0.0001 * np.eye(3), np.radians(10)), camera)
-    error = (Rotation.from_matrix(outcome.pose[:3, :3]) * truth.inv()).magnitude()
-    assert np.degrees(error) < 3.0
-
-
-def _rotation_error_deg(pose: np.ndarray, truth: Rotation) -> float:
-    return float(np.degrees((Rotation.from_matrix(pose[:3, :3]) * truth.inv()).magnitude()))
+    assert _rotation_error_deg(outcome.pose, truth) < 3.0
 
 
 def _posed(rotation: Rotation) -> np.ndarray:
