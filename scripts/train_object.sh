@@ -16,6 +16,8 @@
 #                                          # twins without feature dropout (the temporal twin trained on all features)
 #   STAGE=P bash scripts/train_object.sh   # as O, warm-started from stage O's twins, the rate annealed from 5e-5
 #                                          # (x0.6 each epoch of 200 steps) over 1,000 steps
+#   STAGE=Q bash scripts/train_object.sh   # as P, warm-started from stage P's twins, the training boxes grown
+#                                          # by 0-12 % (clip.box_growth 0.12: centred on roi_growth 0.06)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -24,24 +26,25 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
+stage_in() { [[ " $* " == *" $STAGE "* ]]; }  # is this run one of the stages named?
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
 # data: training scenes (seed 11; not needed by STAGE=H), validation for choosing (seed 12), held-out tests (seeds 13, 14)
-[ "$STAGE" = H ] || [ "$STAGE" = M ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ] || [ "$STAGE" = P ]; then
+if stage_in H M N O P Q; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-{ [ "$STAGE" = N ] || [ "$STAGE" = O ] || [ "$STAGE" = P ]; } && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ] || [ "$STAGE" = P ]; then
+stage_in N O P Q && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if stage_in M N O P Q; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -62,12 +65,13 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if [ "$STAGE" = H ] || [ "$STAGE" = M ] || [ "$STAGE" = N ] || [ "$STAGE" = O ] || [ "$STAGE" = P ]; then
+  if stage_in H M N O P Q; then
     # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout;
-    # O at the rate N ended on, without dropout; P as O with the rate annealed over a fixed 1,000 steps
+    # O at the rate N ended on, without dropout; P as O with the rate annealed over a fixed 1,000 steps;
+    # Q as P on boxes grown by 0-12 % (the inference growth, 6 %, at its centre)
     out=$runs/hardA_$kind lr=3.0e-4 dropout=0 train=$data/train_hard
     init=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && init=videopose_ros/weights/videopose_cpu_single.pt
-    if [ "$STAGE" = M ] || [ "$STAGE" = N ]; then
+    if stage_in M N; then
       out=$runs/memM_$kind lr=1.1e-4; [ $kind = single ] || dropout=0.3
     fi
     if [ "$STAGE" = N ]; then
@@ -83,6 +87,11 @@ for kind in temporal single; do
       out=$runs/mixP_$kind train=$data/train_mix lr=5.0e-5 dropout=0
       anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
       [ -f $runs/mixO_$kind/last.pt ] && init=$runs/mixO_$kind/last.pt
+    fi
+    if [ "$STAGE" = Q ]; then
+      out=$runs/mixQ_$kind train=$data/train_mix lr=5.0e-5 dropout=0
+      anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000 clip.box_growth=0.12"
+      [ -f $runs/mixP_$kind/last.pt ] && init=$runs/mixP_$kind/last.pt
     fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
