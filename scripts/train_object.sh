@@ -82,20 +82,17 @@ for kind in temporal single; do
       out=$runs/mixO_$kind train=$data/train_mix lr=7.0e-5 dropout=0
       [ -f $runs/mixN_$kind/last.pt ] && init=$runs/mixN_$kind/last.pt
     fi
-    anneal=""
-    if [ "$STAGE" = P ]; then
-      out=$runs/mixP_$kind train=$data/train_mix lr=5.0e-5 dropout=0
-      anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
-      [ -f $runs/mixO_$kind/last.pt ] && init=$runs/mixO_$kind/last.pt
-    fi
-    if [ "$STAGE" = Q ]; then
-      out=$runs/mixQ_$kind train=$data/train_mix lr=5.0e-5 dropout=0
-      anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000 clip.box_growth=0.12"
-      [ -f $runs/mixP_$kind/last.pt ] && init=$runs/mixP_$kind/last.pt
+    extra=""
+    if stage_in P Q; then
+      # a rate annealed over a fixed 1,000 steps; Q also on boxes grown by 0-12 %, from P's twins
+      out=$runs/mix${STAGE}_$kind train=$data/train_mix lr=5.0e-5 dropout=0 previous=$runs/mixO_$kind/last.pt
+      extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
+      [ "$STAGE" = Q ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.box_growth=0.12"
+      [ -f "$previous" ] && init=$previous
     fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
-      schedule.feature_dropout=$dropout data.root=$train data.val_root=$data/val_hard $anneal
+      schedule.feature_dropout=$dropout data.root=$train data.val_root=$data/val_hard $extra
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
     shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
