@@ -18,6 +18,8 @@
 #                                          # (x0.6 each epoch of 200 steps) over 1,000 steps
 #   STAGE=Q bash scripts/train_object.sh   # as P, warm-started from stage P's twins, the training boxes grown
 #                                          # by 0-12 % (clip.box_growth 0.12: centred on roi_growth 0.06)
+#   STAGE=R bash scripts/train_object.sh   # as P, both twins warm-started from the shipped single-frame model: the
+#                                          # temporal twin grafted on it (memory inputs at zero), at O's rate annealed
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -37,14 +39,14 @@ stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequ
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if stage_in H M N O P Q; then
+if stage_in H M N O P Q R; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-stage_in N O P Q && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if stage_in M N O P Q; then
+stage_in N O P Q R && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if stage_in M N O P Q R; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -65,7 +67,7 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if stage_in H M N O P Q; then
+  if stage_in H M N O P Q R; then
     # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout;
     # O at the rate N ended on, without dropout; P as O with the rate annealed over a fixed 1,000 steps;
     # Q as P on boxes grown by 0-12 % (the inference growth, 6 %, at its centre)
@@ -89,6 +91,12 @@ for kind in temporal single; do
       extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
       [ "$STAGE" = Q ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.box_growth=0.12"
       [ -f "$previous" ] && init=$previous
+    fi
+    if [ "$STAGE" = R ]; then
+      # both from the shipped single-frame model; the temporal twin starts as exactly that model
+      # (model/checkpoint.py warm_start), so whatever it gains is the memory's
+      out=$runs/graftR_$kind train=$data/train_mix lr=7.0e-5 dropout=0 init=videopose_ros/weights/videopose_cpu_single.pt
+      extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
     fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
