@@ -45,10 +45,32 @@ def summary_row(name: str, report: dict) -> str:
     return f"| {name} | {a['ADD-S']:.1f} | {a['ADD']:.1f} | " + " | ".join(cells) + f" | {boxes} | {a['count']} |"
 
 
+def reference_rows(path: str, roots: list[str], temporal: dict, report: dict, samples: int) -> list[str]:
+    """Score the reference single-frame model on every set with ground-truth boxes; the table
+    rows of the temporal model minus it (paired bootstrap over the same sequences)."""
+    model = load_checkpoint(path)[0]
+    sequences: dict = {}
+    for root in map(Path, roots):
+        result = evaluate_dataset(model, load_classes(root), root, split="all", boxes="gt", progress=False)
+        report["sets"][f"{root.name} / reference / gt"] = result.to_dict()
+        sequences.update({f"{root.name}/{s}": t for s, t in result.sequence_tables.items()})
+    report["reference"] = path
+    report["bootstrap_reference"] = []
+    rows = []
+    for metric in METRICS:
+        d = paired_bootstrap(temporal, sequences, metric, samples=samples)
+        report["bootstrap_reference"].append({"boxes": "gt", **d.to_dict()})
+        rows.append(f"| gt, against `{path}` | {metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
+                    f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--temporal", required=True, help="the temporal model's checkpoint")
     parser.add_argument("--single", required=True, help="its single-frame twin's checkpoint")
+    parser.add_argument("--reference", help="another single-frame checkpoint (say, the shipped one where the twin "
+                        "is not shipped): scored with ground-truth boxes and compared with the temporal model too")
     parser.add_argument("--data", nargs="+", required=True, help="held-out dataset roots")
     parser.add_argument("--out", required=True)
     parser.add_argument("--max-keyframes", type=int, default=40, help="key frames per set in the ablation")
@@ -97,6 +119,8 @@ def main() -> None:
             report["bootstrap"].append({"boxes": boxes, **d.to_dict()})
             lines.append(f"| {boxes} | {metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
                          f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
+    if args.reference:
+        lines += reference_rows(args.reference, args.data, by_sequence[("temporal", "gt")], report, args.samples)
     lines.append("")
     for name in ("temporal", "single-frame"):
         merged: dict[int, dict] = {}
