@@ -22,6 +22,8 @@
 #                                          # temporal twin grafted on it (memory inputs at zero), at O's rate annealed
 #   STAGE=S bash scripts/train_object.sh   # as P, warm-started from stage P's twins, on clips of 8 frames (4 per batch:
 #                                          # the same frames per step) so that the memory trains over longer histories
+#   STAGE=T bash scripts/train_object.sh   # as P, warm-started from stage P's twins, on twice the scenes (800 more:
+#                                          # seeds 41 and 51), the rate annealed over 2,000 steps
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -41,14 +43,19 @@ stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequ
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if stage_in H M N O P Q R S; then
+if stage_in H M N O P Q R S T; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-stage_in N O P Q R S && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if stage_in M N O P Q R S; then
+stage_in N O P Q R S T && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if [ "$STAGE" = T ]; then
+  [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
+  [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
+  [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
+fi
+if stage_in M N O P Q R S T; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -69,7 +76,7 @@ if [ "$STAGE" = D ]; then
 fi
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if stage_in H M N O P Q R S; then
+  if stage_in H M N O P Q R S T; then
     # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout;
     # O at the rate N ended on, without dropout; P as O with the rate annealed over a fixed 1,000 steps;
     # Q as P on boxes grown by 0-12 % (the inference growth, 6 %, at its centre)
@@ -87,11 +94,14 @@ for kind in temporal single; do
       [ -f $runs/mixN_$kind/last.pt ] && init=$runs/mixN_$kind/last.pt
     fi
     extra=""
-    if stage_in P Q S; then
-      # a rate annealed over a fixed 1,000 steps; Q also on boxes grown by 0-12 %, S on clips of 8 frames, both from P's twins
+    if stage_in P Q S T; then
+      # a rate annealed over a fixed 1,000 steps (T: 2,000, on twice the scenes); Q also on boxes grown by 0-12 %,
+      # S on clips of 8 frames; Q, S and T from P's twins
       out=$runs/mix${STAGE}_$kind train=$data/train_mix lr=5.0e-5 dropout=0 previous=$runs/mixO_$kind/last.pt
       extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
       [ "$STAGE" = Q ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.box_growth=0.12"
+      [ "$STAGE" = T ] && previous=$runs/mixP_$kind/last.pt train=$data/train_mix2 \
+        extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=2000 schedule.clips_per_epoch=3200"
       [ "$STAGE" = S ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800"
       [ -f "$previous" ] && init=$previous
     fi
