@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from videopose_ros.compare import METRICS, paired_bootstrap
+from videopose_ros.compare import METRICS, PairedDifference, paired_bootstrap
 from videopose_ros.data.ycb_video import load_classes, write_every_frame_set
 from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
 from videopose_ros.model import CPU, VideoPose
@@ -45,6 +45,12 @@ def summary_row(name: str, report: dict) -> str:
     return f"| {name} | {a['ADD-S']:.1f} | {a['ADD']:.1f} | " + " | ".join(cells) + f" | {boxes} | {a['count']} |"
 
 
+def bootstrap_row(label: str, d: PairedDifference) -> str:
+    """One row of the summary's bootstrap table."""
+    return (f"| {label} | {d.metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
+            f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
+
+
 def reference_rows(path: str, roots: list[str], temporal: dict, report: dict, samples: int) -> list[str]:
     """Score the reference single-frame model on every set with ground-truth boxes; the table
     rows of the temporal model minus it (paired bootstrap over the same sequences)."""
@@ -60,8 +66,7 @@ def reference_rows(path: str, roots: list[str], temporal: dict, report: dict, sa
     for metric in METRICS:
         d = paired_bootstrap(temporal, sequences, metric, samples=samples)
         report["bootstrap_reference"].append({"boxes": "gt", **d.to_dict()})
-        rows.append(f"| gt, against `{path}` | {metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
-                    f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
+        rows.append(bootstrap_row(f"gt, against `{path}`", d))
     return rows
 
 
@@ -117,8 +122,7 @@ def main() -> None:
             d = paired_bootstrap(by_sequence[("temporal", boxes)], by_sequence[("single-frame", boxes)], metric,
                                  samples=args.samples)
             report["bootstrap"].append({"boxes": boxes, **d.to_dict()})
-            lines.append(f"| {boxes} | {metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
-                         f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
+            lines.append(bootstrap_row(boxes, d))
     if args.reference:
         lines += reference_rows(args.reference, args.data, by_sequence[("temporal", "gt")], report, args.samples)
     lines.append("")

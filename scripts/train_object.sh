@@ -93,23 +93,23 @@ for kind in temporal single; do
       out=$runs/mixO_$kind train=$data/train_mix lr=7.0e-5 dropout=0
       [ -f $runs/mixN_$kind/last.pt ] && init=$runs/mixN_$kind/last.pt
     fi
-    extra=""
+    extra="" anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
     if stage_in P Q S T; then
       # a rate annealed over a fixed 1,000 steps (T: 2,000, on twice the scenes); Q also on boxes grown by 0-12 %,
       # S on clips of 8 frames; Q, S and T from P's twins
       out=$runs/mix${STAGE}_$kind train=$data/train_mix lr=5.0e-5 dropout=0 previous=$runs/mixO_$kind/last.pt
-      extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
-      [ "$STAGE" = Q ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.box_growth=0.12"
-      [ "$STAGE" = T ] && previous=$runs/mixP_$kind/last.pt train=$data/train_mix2 \
-        extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=2000 schedule.clips_per_epoch=3200"
-      [ "$STAGE" = S ] && previous=$runs/mixP_$kind/last.pt extra="$extra clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800"
+      extra="$anneal schedule.max_steps=1000"
+      stage_in Q S T && previous=$runs/mixP_$kind/last.pt
+      [ "$STAGE" = Q ] && extra="$extra clip.box_growth=0.12"
+      [ "$STAGE" = S ] && extra="$extra clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800"
+      [ "$STAGE" = T ] && train=$data/train_mix2 extra="$anneal schedule.max_steps=2000 schedule.clips_per_epoch=3200"
       [ -f "$previous" ] && init=$previous
     fi
     if [ "$STAGE" = R ]; then
       # both from the shipped single-frame model; the temporal twin starts as exactly that model
       # (model/checkpoint.py warm_start), so whatever it gains is the memory's
       out=$runs/graftR_$kind train=$data/train_mix lr=7.0e-5 dropout=0 init=videopose_ros/weights/videopose_cpu_single.pt
-      extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6 schedule.max_steps=1000"
+      extra="$anneal schedule.max_steps=1000"
     fi
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
