@@ -6,24 +6,8 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H bash scripts/train_object.sh   # stage A again, warm-started from the shipped twins, on scenes
-#                                          # with what single frames get wrong (occluders, blur, exposure, noise)
-#   STAGE=M bash scripts/train_object.sh   # as H at the shipped run's decayed rate, the temporal twin with
-#                                          # feature dropout (the memory objective; the single twin without)
-#   STAGE=N bash scripts/train_object.sh   # as M, on the default and the harder scenes merged (seeds 11 and 31),
-#                                          # warm-started from stage M's twins (the shipped ones where those are lost)
-#   STAGE=O bash scripts/train_object.sh   # as N, warm-started from stage N's twins at its final rate, both
-#                                          # twins without feature dropout (the temporal twin trained on all features)
-#   STAGE=P bash scripts/train_object.sh   # as O, warm-started from stage O's twins, the rate annealed from 5e-5
-#                                          # (x0.6 each epoch of 200 steps) over 1,000 steps
-#   STAGE=Q bash scripts/train_object.sh   # as P, warm-started from stage P's twins, the training boxes grown
-#                                          # by 0-12 % (clip.box_growth 0.12: centred on roi_growth 0.06)
-#   STAGE=R bash scripts/train_object.sh   # as P, both twins warm-started from the shipped single-frame model: the
-#                                          # temporal twin grafted on it (memory inputs at zero), at O's rate annealed
-#   STAGE=S bash scripts/train_object.sh   # as P, warm-started from stage P's twins, on clips of 8 frames (4 per batch:
-#                                          # the same frames per step) so that the memory trains over longer histories
-#   STAGE=T bash scripts/train_object.sh   # as P, warm-started from stage P's twins, on twice the scenes (800 more:
-#                                          # seeds 41 and 51), the rate annealed over 2,000 steps
+#   STAGE=H ... T bash scripts/train_object.sh   # continuations of the shipped twins, one line each in
+#                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
 # scripts/train_shipped.sh), never from scratch.
@@ -32,6 +16,10 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
+case $STAGE in
+  A | B | D | H | M | N | O | P | Q | R | S | T) ;;
+  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T)" >&2; exit 2 ;;
+esac
 stage_in() { [[ " $* " == *" $STAGE "* ]]; }  # is this run one of the stages named?
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
@@ -74,51 +62,53 @@ if [ "$STAGE" = D ]; then
     schedule.clips_per_epoch=4000 clip.clip_length=1 clip.max_step=1 \
     loss.rotation_points=0 loss.log_tz=0 loss.center=0 >> $out.out 2>&1
 fi
+shipped_twin() {  # $1: temporal | single
+  if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
+}
+# A continuation (stages H-T) for one twin ($1: temporal | single): sets where it writes (out), its
+# scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
+# that run's last checkpoint) and extra overrides (extra).
+continuation() {
+  local kind=$1 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
+  local memory_dropout=0; [ "$kind" = temporal ] && memory_dropout=0.3
+  from() { [ -f "$runs/$1_$kind/last.pt" ] && init=$runs/$1_$kind/last.pt; true; }
+  train=$data/train_mix dropout=0 extra=""
+  init=$(shipped_twin "$kind")
+  case $STAGE in
+    # stage A again on scenes with what single frames get wrong (occluders, blur, exposure, noise)
+    H) out=hardA train=$data/train_hard lr=3.0e-4 ;;
+    # as H at the shipped run's decayed rate, the temporal twin with feature dropout (the memory objective)
+    M) out=memM train=$data/train_hard lr=1.1e-4 dropout=$memory_dropout ;;
+    # as M on the default and the harder scenes merged (seeds 11 and 31)
+    N) out=mixN lr=1.1e-4 dropout=$memory_dropout; from memM ;;
+    # as N at the rate N ended on, both twins without feature dropout
+    O) out=mixO lr=7.0e-5; from mixN ;;
+    # as O, the rate annealed from 5e-5 (x 0.6 each epoch of 200 steps) over 1,000 steps
+    P) out=mixP lr=5.0e-5 extra="$anneal schedule.max_steps=1000"; from mixO ;;
+    # as P, from P's twins, the training boxes grown by 0-12 % (centred on roi_growth 0.06)
+    Q) out=mixQ lr=5.0e-5 extra="$anneal schedule.max_steps=1000 clip.box_growth=0.12"; from mixP ;;
+    # both twins from the shipped single-frame model, the temporal one grafted on it (memory inputs at
+    # zero: model/checkpoint.py warm_start), so whatever it gains is the memory's
+    R) out=graftR lr=7.0e-5 extra="$anneal schedule.max_steps=1000" init=videopose_ros/weights/videopose_cpu_single.pt ;;
+    # as P, from P's twins, on clips of 8 frames (4 a step: the same frames per step)
+    S) out=mixS lr=5.0e-5; from mixP
+       extra="$anneal schedule.max_steps=1000 clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800" ;;
+    # as P, from P's twins, on twice the scenes (800 more: seeds 41 and 51), annealed over 2,000 steps
+    T) out=mixT train=$data/train_mix2 lr=5.0e-5 extra="$anneal schedule.max_steps=2000 schedule.clips_per_epoch=3200"; from mixP ;;
+    *) return 1 ;;
+  esac
+  out=$runs/${out}_$kind
+}
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
-  if stage_in H M N O P Q R S T; then
-    # H at lr 3e-4; M and N at the shipped run's decayed rate, the temporal twin with feature dropout;
-    # O at the rate N ended on, without dropout; P as O with the rate annealed over a fixed 1,000 steps;
-    # Q as P on boxes grown by 0-12 % (the inference growth, 6 %, at its centre)
-    out=$runs/hardA_$kind lr=3.0e-4 dropout=0 train=$data/train_hard
-    init=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && init=videopose_ros/weights/videopose_cpu_single.pt
-    if stage_in M N; then
-      out=$runs/memM_$kind lr=1.1e-4; [ $kind = single ] || dropout=0.3
-    fi
-    if [ "$STAGE" = N ]; then
-      out=$runs/mixN_$kind train=$data/train_mix
-      [ -f $runs/memM_$kind/last.pt ] && init=$runs/memM_$kind/last.pt
-    fi
-    if [ "$STAGE" = O ]; then
-      out=$runs/mixO_$kind train=$data/train_mix lr=7.0e-5 dropout=0
-      [ -f $runs/mixN_$kind/last.pt ] && init=$runs/mixN_$kind/last.pt
-    fi
-    extra="" anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-    if stage_in P Q S T; then
-      # a rate annealed over a fixed 1,000 steps (T: 2,000, on twice the scenes); Q also on boxes grown by 0-12 %,
-      # S on clips of 8 frames; Q, S and T from P's twins
-      out=$runs/mix${STAGE}_$kind train=$data/train_mix lr=5.0e-5 dropout=0 previous=$runs/mixO_$kind/last.pt
-      extra="$anneal schedule.max_steps=1000"
-      stage_in Q S T && previous=$runs/mixP_$kind/last.pt
-      [ "$STAGE" = Q ] && extra="$extra clip.box_growth=0.12"
-      [ "$STAGE" = S ] && extra="$extra clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800"
-      [ "$STAGE" = T ] && train=$data/train_mix2 extra="$anneal schedule.max_steps=2000 schedule.clips_per_epoch=3200"
-      [ -f "$previous" ] && init=$previous
-    fi
-    if [ "$STAGE" = R ]; then
-      # both from the shipped single-frame model; the temporal twin starts as exactly that model
-      # (model/checkpoint.py warm_start), so whatever it gains is the memory's
-      out=$runs/graftR_$kind train=$data/train_mix lr=7.0e-5 dropout=0 init=videopose_ros/weights/videopose_cpu_single.pt
-      extra="$anneal schedule.max_steps=1000"
-    fi
+  if continuation $kind; then
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
       schedule.feature_dropout=$dropout data.root=$train data.val_root=$data/val_hard $extra
   elif [ "$STAGE" = A ]; then
     out=$runs/objA_$kind
-    shipped=videopose_ros/weights/videopose_cpu.pt; [ $kind = single ] && shipped=videopose_ros/weights/videopose_cpu_single.pt
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
-      schedule.clips_per_epoch=1600 schedule.init_from=$shipped schedule.size_prior=false
+      schedule.clips_per_epoch=1600 schedule.init_from="$(shipped_twin $kind)" schedule.size_prior=false
   else
     out=$runs/objB_$kind
     # joint: the encoder and decoders train too (dense stage on), from stage A's weights
