@@ -13,21 +13,21 @@
 #      other masks for the temporal twin);
 #   N  M's weights on the default and the harder scenes merged, same settings, current code; stopped
 #      and resumed across two sessions (the temporal twin's first 1,032 steps shipped on their own
-#      before, docs/results/stage_n/); stripped, N's single-frame twin is the shipped one
-#      (docs/results/stage_n2/);
-#   O  the temporal twin only: N's weights, same scenes, lr 7e-5, without feature dropout
-#      (docs/results/stage_o/; the single-frame twin's equal run did not pass its rule and is not
-#      part of the recipe);
-#   P  the temporal twin only: O's weights, same scenes, without feature dropout, the rate annealed
-#      from 5e-5 (x 0.6 every 200 steps) over 1,000 steps; stripped, it is the shipped temporal model
-#      (docs/results/stage_p/; the single-frame twin's equal run did not pass its rule either).
-# The steps are where each run was stopped. Both A and D were stopped and resumed several times
-# (--resume); resuming continues the same schedule, data order and random state.
+#      before, docs/results/stage_n/);
+#   O  N's weights, same scenes, lr 7e-5, both twins without feature dropout (docs/results/stage_o/);
+#   P  O's weights, same scenes, the rate annealed from 5e-5 (x 0.6 every 200 steps) over 1,000
+#      steps (docs/results/stage_p/; its temporal twin shipped on its own before);
+#   T  P's weights on twice the scenes (800 more: seeds 41 and 51, half of them harder), the rate
+#      annealed from 5e-5 (x 0.6 every 400 steps) over 2,000 steps; stripped, both twins are the
+#      shipped ones (docs/results/stage_t/).
+# The steps are where each run was stopped. A, D and T were stopped and resumed (--resume); resuming
+# continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
-M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061 O_TEMPORAL=864 P_TEMPORAL=1000
+M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
+O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -67,14 +67,25 @@ for stage in M N; do
   done
   wait
 done
-videopose train --config config/train_cpu_object.yaml --out $runs/mixO_temporal --quiet model.temporal=rnn \
-  schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$runs/mixN_temporal/last.pt \
-  schedule.size_prior=false schedule.lr=7.0e-5 schedule.feature_dropout=0 data.root=$data/train_mix \
-  data.val_root=$data/val_hard schedule.max_steps=$O_TEMPORAL
-videopose train --config config/train_cpu_object.yaml --out $runs/mixP_temporal --quiet model.temporal=rnn \
-  schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$runs/mixO_temporal/last.pt \
-  schedule.size_prior=false schedule.lr=5.0e-5 schedule.lr_decay=0.6 schedule.lr_decay_every=1 \
-  schedule.lr_floor=1.0e-6 schedule.feature_dropout=0 data.root=$data/train_mix data.val_root=$data/val_hard \
-  schedule.max_steps=$P_TEMPORAL
-videopose strip $runs/mixP_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/mixN_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+[ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
+[ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
+[ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
+anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
+for stage in O P T; do
+  for kind in temporal single; do
+    temporal=rnn o_steps=$O_TEMPORAL; [ $kind = single ] && temporal=none o_steps=$O_SINGLE
+    case $stage in
+      O) init=$runs/mixN_$kind/last.pt train=$data/train_mix lr=7.0e-5 extra="schedule.max_steps=$o_steps" ;;
+      P) init=$runs/mixO_$kind/last.pt train=$data/train_mix lr=5.0e-5 extra="$anneal schedule.max_steps=$P_STEPS" ;;
+      T) init=$runs/mixP_$kind/last.pt train=$data/train_mix2 lr=5.0e-5
+         extra="$anneal schedule.max_steps=$T_STEPS schedule.clips_per_epoch=3200" ;;
+    esac
+    videopose train --config config/train_cpu_object.yaml --out $runs/mix${stage}_$kind --quiet model.temporal=$temporal \
+      schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init \
+      schedule.size_prior=false schedule.lr=$lr schedule.feature_dropout=0 data.root=$train \
+      data.val_root=$data/val_hard $extra &
+  done
+  wait
+done
+videopose strip $runs/mixT_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/mixT_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
