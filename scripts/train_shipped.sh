@@ -54,35 +54,26 @@ hard="--occluders --motion-blur --exposure-changes --noise 4"
 [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
 [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
 [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard
-for stage in M N; do
-  for kind in temporal single; do
-    temporal=rnn dropout=0.3 m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL
-    [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE
-    init=$runs/graft_$kind.pt train=$data/train_hard steps=$m_steps out=$runs/memM_$kind
-    [ $stage = N ] && init=$runs/memM_$kind/last.pt train=$data/train_mix steps=$n_steps out=$runs/mixN_$kind
-    videopose train --config config/train_cpu_object.yaml --out $out --quiet model.temporal=$temporal \
-      schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init \
-      schedule.size_prior=false schedule.lr=1.1e-4 schedule.feature_dropout=$dropout data.root=$train \
-      data.val_root=$data/val_hard schedule.max_steps=$steps &
-  done
-  wait
-done
 [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
 [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
 [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in O P T; do
+for stage in M N O P T; do
   for kind in temporal single; do
-    temporal=rnn o_steps=$O_TEMPORAL; [ $kind = single ] && temporal=none o_steps=$O_SINGLE
+    temporal=rnn dropout=0.3 m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
+    [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
     case $stage in
-      O) init=$runs/mixN_$kind/last.pt train=$data/train_mix lr=7.0e-5 extra="schedule.max_steps=$o_steps" ;;
-      P) init=$runs/mixO_$kind/last.pt train=$data/train_mix lr=5.0e-5 extra="$anneal schedule.max_steps=$P_STEPS" ;;
-      T) init=$runs/mixP_$kind/last.pt train=$data/train_mix2 lr=5.0e-5
+      M) out=memM init=$runs/graft_$kind.pt train=$data/train_hard lr=1.1e-4 extra="schedule.max_steps=$m_steps" ;;
+      N) out=mixN init=$runs/memM_$kind/last.pt train=$data/train_mix lr=1.1e-4 extra="schedule.max_steps=$n_steps" ;;
+      O) out=mixO init=$runs/mixN_$kind/last.pt train=$data/train_mix lr=7.0e-5 dropout=0 extra="schedule.max_steps=$o_steps" ;;
+      P) out=mixP init=$runs/mixO_$kind/last.pt train=$data/train_mix lr=5.0e-5 dropout=0
+         extra="$anneal schedule.max_steps=$P_STEPS" ;;
+      T) out=mixT init=$runs/mixP_$kind/last.pt train=$data/train_mix2 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$T_STEPS schedule.clips_per_epoch=3200" ;;
     esac
-    videopose train --config config/train_cpu_object.yaml --out $runs/mix${stage}_$kind --quiet model.temporal=$temporal \
+    videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init \
-      schedule.size_prior=false schedule.lr=$lr schedule.feature_dropout=0 data.root=$train \
+      schedule.size_prior=false schedule.lr=$lr schedule.feature_dropout=$dropout data.root=$train \
       data.val_root=$data/val_hard $extra &
   done
   wait
