@@ -103,9 +103,12 @@ def start_node(checkpoint: str | Path | None, boxes: str, log: Path,
 def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
              record: bool = False, log: Path | None = None, startup_s: float = STARTUP_S,
              parameters: Mapping[str, object] | None = None, module: str = POSE_NODE_MODULE,
-             preload: bool = False) -> LiveRun:
+             preload: bool = False, lockstep: bool = False) -> LiveRun:
     """Play ``bag`` into a fresh node (``module``, with these extra node ``parameters``) and collect
-    what it publishes; ``preload``: the player reads the bag before playback (``bags.player.play``)."""
+    what it publishes; ``preload``: the player reads the bag before playback (``bags.player.play``);
+    ``lockstep``: each image waits until the node has answered the one before (or its diagnostics
+    count that one skipped or rejected), so that a loaded machine makes the run slower, not
+    different: the node then has no newer frame to prefer over a late one."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -179,6 +182,8 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
         player = rclpy.create_node("videopose_live_player", context=context)
         def before_publish(topic: str, timestamp: int) -> None:
             if topic == topics.COLOR:
+                if lockstep and run.played_ns:
+                    wait_for_answer(run, max(run.played_ns), len(run.played_ns))
                 run.played_ns[timestamp] = time.time_ns()
 
         inputs = node_inputs(boxes, str((parameters or {}).get("use_depth", False)).lower() == "true")
@@ -205,6 +210,22 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
         node_proc.terminate()
         node_proc.wait(timeout=20)
     return run
+
+
+def wait_for_answer(run: LiveRun, stamp: int, images: int, timeout_s: float = QUIET_S) -> bool:
+    """Wait until the node's output for image ``stamp`` has arrived, or diagnostics sent after it
+    was played count ``images`` images received and none in flight (it was skipped or rejected);
+    False when ``timeout_s`` passed first."""
+    since = time.monotonic()
+    deadline = since + timeout_s
+    while time.monotonic() < deadline:
+        if stamp in run.outputs:
+            return True
+        if (run.diagnostics_at > since and diagnostics_account_for(run.diagnostics, len(run.outputs))
+                and int(run.diagnostics["received"]) >= images):
+            return True
+        time.sleep(0.005)
+    return False
 
 
 def latency_summary(run: LiveRun) -> dict[str, float]:

@@ -16,7 +16,7 @@ from rosbags.highlevel import AnyReader
 from bags import topics
 from bags.bench import bench_node
 from bags.convert import convert_sequence
-from bags.live import LiveRun, latency_summary, run_live, score_live, write_recording
+from bags.live import LiveRun, latency_summary, run_live, score_live, wait_for_answer, write_recording
 from bags.player import play
 from bags.reader import read_frames
 from bags.replay import replay
@@ -151,6 +151,25 @@ def test_a_live_run_ends_once_the_diagnostics_account_for_every_image() -> None:
     assert not run.accounted_since(9.0)  # a node without diagnostics
 
 
+def test_lockstep_waits_for_the_answer_to_the_image_before() -> None:
+    run = LiveRun(outputs={1: []})
+
+    def answer_later() -> None:
+        time.sleep(0.2)
+        run.outputs[2] = []
+
+    threading.Thread(target=answer_later).start()
+    start = time.monotonic()
+    assert wait_for_answer(run, 2, images=2, timeout_s=10.0)
+    assert time.monotonic() - start >= 0.2  # it waited for the output, not for the timeout
+    # image 3 is skipped: fresh diagnostics that account for 3 received images release the wait
+    threading.Timer(0.1, lambda: (run.diagnostics.update(received="3", processed="2", skipped="1", rejected="0"),
+                                  setattr(run, "diagnostics_at", time.monotonic()))).start()
+    assert wait_for_answer(run, 3, images=3, timeout_s=10.0)
+    # diagnostics that have not yet counted image 4 keep it waiting until the timeout
+    assert not wait_for_answer(run, 4, images=4, timeout_s=0.3)
+
+
 def test_latency_is_measured_from_image_publication_to_pose_publication_and_to_delivery() -> None:
     ms = 1_000_000
     played = {stamp: 10_000 * ms + stamp * 33 * ms for stamp in range(5)}  # 30 Hz
@@ -192,8 +211,10 @@ def test_live_replay_agrees_with_offline_replay(bag: Path, synthetic_root: Path,
     checkpoint = _tiny_checkpoint(synthetic_root, tmp_path / "tiny.pt")
     classes = load_classes(synthetic_root)
     # the node on eager torch float32 like the offline replay (its default, auto, may pick OpenVINO bf16)
-    run = run_live(bag, checkpoint, boxes="gt", rate=0.2, record=True, log=tmp_path / "node.log",
-                   parameters={"backend": "torch", "precision": "float32"})
+    # lockstep: played at 5x real time, the node would drop late frames for newer ones (by design);
+    # each image waits for the answer to the one before, so every frame is answered as offline
+    run = run_live(bag, checkpoint, boxes="gt", rate=5.0, record=True, log=tmp_path / "node.log",
+                   parameters={"backend": "torch", "precision": "float32"}, lockstep=True)
     live = score_live(bag, run, classes)
     offline = replay([bag], PoseEstimator.from_checkpoint(checkpoint), boxes="gt", progress=False)
     assert live["frames_without_output"] == 0, (tmp_path / "node.log").read_text()

@@ -276,6 +276,7 @@ def _replay_live(args: argparse.Namespace) -> dict:
     classes = model_classes(args.checkpoint)
     log = Path(args.node_log)
     run = run_live(args.bags[0], args.checkpoint, boxes=args.boxes, rate=args.rate, record=bool(args.record), log=log,
+                   lockstep=args.lockstep,
                    parameters={"backend": args.backend, "precision": args.precision, "threads": args.threads or 0,
                                "use_depth": args.depth, "fusion": args.fusion,
                                "roi_growth": args.roi_growth})
@@ -465,6 +466,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--quiet", action="store_true", help="no progress bar")
     replay.add_argument("--live", action="store_true", help="play the bag over DDS into a pose_node process instead")
     replay.add_argument("--rate", type=float, default=1.0, help="--live playback speed factor (default 1)")
+    replay.add_argument("--lockstep", action="store_true",
+                        help="--live: play each image only once the node answered the one before, so that a "
+                             "slow machine gives the offline replay's result, not skipped frames")
     replay.add_argument("--record", help="--live: write inputs and node outputs to this MCAP bag (Foxglove)")
     replay.add_argument("--gif", help="--live --record: also draw the run (estimates and ground truth) as a GIF")
     replay.add_argument("--node-log", default=os.devnull, help="--live: file for the node's log")
