@@ -17,8 +17,8 @@ source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
 case $STAGE in
-  A | B | D | H | M | N | O | P | Q | R | S | T | U | V | W) ;;
-  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T, U, V, W)" >&2; exit 2 ;;
+  A | B | D | H | M | N | O | P | Q | R | S | T | V | W) ;;
+  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T, V, W)" >&2; exit 2 ;;
 esac
 stage_in() { [[ " $* " == *" $STAGE "* ]]; }  # is this run one of the stages named?
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
@@ -31,19 +31,19 @@ stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequ
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if stage_in H M N O P Q R S T U V W; then
+if stage_in H M N O P Q R S T V W; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-stage_in N O P Q R S T U V W && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if stage_in T U V W; then
+stage_in N O P Q R S T V W && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if stage_in T V W; then
   [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
   [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
   [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
 fi
-if stage_in U V W; then
+if stage_in V W; then
   [ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
   [ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
   [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
@@ -54,7 +54,7 @@ if [ "$STAGE" = W ]; then
   [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
   [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 fi
-if stage_in M N O P Q R S T U V W; then
+if stage_in M N O P Q R S T V W; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -106,9 +106,8 @@ continuation() {
        extra="$anneal schedule.max_steps=1000 clip.clip_length=8 clip.max_step=3 schedule.batch_size=4 schedule.clips_per_epoch=800" ;;
     # as P, from P's twins, on twice the scenes (800 more: seeds 41 and 51), annealed over 2,000 steps
     T) out=mixT train=$data/train_mix2 lr=5.0e-5 extra="$anneal schedule.max_steps=2000 schedule.clips_per_epoch=3200"; from mixP ;;
-    # as T, from T's twins, on 800 scenes more again (seeds 61 and 71: 2,400 in all)
-    U) out=mixU train=$data/train_mix3 lr=5.0e-5 extra="$anneal schedule.max_steps=2000 schedule.clips_per_epoch=3200"; from mixT ;;
-    # U's scenes on P's schedule (1,000 steps, x 0.6 each epoch of 200), to train and judge in one session
+    # as T, from T's twins, on 800 scenes more again (seeds 61 and 71: 2,400 in all), annealed over
+    # 1,000 steps as P (stage U, the same over 2,000 steps, was not run: docs/training.md)
     V) out=mixV train=$data/train_mix3 lr=5.0e-5 extra="$anneal schedule.max_steps=1000"; from mixT ;;
     # as V, from V's twins, on 800 scenes more again (seeds 81 and 91: 3,200 in all)
     W) out=mixW train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000"; from mixV ;;
