@@ -18,8 +18,11 @@
 #   P  O's weights, same scenes, the rate annealed from 5e-5 (x 0.6 every 200 steps) over 1,000
 #      steps (docs/results/stage_p/; its temporal twin shipped on its own before);
 #   T  P's weights on twice the scenes (800 more: seeds 41 and 51, half of them harder), the rate
-#      annealed from 5e-5 (x 0.6 every 400 steps) over 2,000 steps; stripped, both twins are the
-#      shipped ones (docs/results/stage_t/).
+#      annealed from 5e-5 (x 0.6 every 400 steps) over 2,000 steps (docs/results/stage_t/);
+#   V  T's weights stripped to float16 (the shipped stage-T files: a new machine had lost T's runs)
+#      on 2,400 scenes (800 more: seeds 61 and 71), the rate annealed as P over 1,000 steps, with
+#      bf16 autocast (that machine had AMX; M-T ran in float32); stripped, both twins are the
+#      shipped ones (docs/results/stage_v/).
 # The steps are where each run was stopped. A, D and T were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -27,7 +30,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
-O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000
+O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -57,10 +60,14 @@ hard="--occluders --motion-blur --exposure-changes --noise 4"
 [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
 [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
 [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
+[ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
+[ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
+[ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
+  $data/train_more61 $data/train_hard71
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T; do
+for stage in M N O P T V; do
   for kind in temporal single; do
-    temporal=rnn dropout=0.3 m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
+    temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
     case $stage in
       M) out=memM init=$runs/graft_$kind.pt train=$data/train_hard lr=1.1e-4 extra="schedule.max_steps=$m_steps" ;;
@@ -70,13 +77,18 @@ for stage in M N O P T; do
          extra="$anneal schedule.max_steps=$P_STEPS" ;;
       T) out=mixT init=$runs/mixP_$kind/last.pt train=$data/train_mix2 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$T_STEPS schedule.clips_per_epoch=3200" ;;
+      V) out=mixV init=$runs/mixT_$kind.pt train=$data/train_mix3 lr=5.0e-5 dropout=0 bf16=true
+         extra="$anneal schedule.max_steps=$V_STEPS" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
-      schedule.threads=1 schedule.bf16=false schedule.clips_per_epoch=1600 schedule.init_from=$init \
+      schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
       schedule.size_prior=false schedule.lr=$lr schedule.feature_dropout=$dropout data.root=$train \
       data.val_root=$data/val_hard $extra &
   done
   wait
+  if [ $stage = T ]; then
+    for kind in temporal single; do videopose strip $runs/mixT_$kind/last.pt $runs/mixT_$kind.pt --half; done
+  fi
 done
-videopose strip $runs/mixT_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/mixT_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose strip $runs/mixV_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/mixV_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
