@@ -35,6 +35,7 @@ STARTUP_S = 300.0  # the longest wait for the node to announce itself (an ONNX b
 QUIET_S = 15.0  # the longest wait, after playback, for outputs still in inference
 SETTLE_S = 0.5  # diagnostics count as final once sent this long after the last image was played
 DIAGNOSTICS_S = 2.5  # pose_node publishes /diagnostics every second: the longest wait for the next one
+EXIT_S = 20.0  # the longest wait for the node to exit after SIGTERM before it is killed
 RECORDED = {  # topic -> type of what --record keeps
     topics.COLOR: "sensor_msgs/msg/Image",
     topics.CAMERA_INFO: "sensor_msgs/msg/CameraInfo",
@@ -207,9 +208,23 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
         spinner.join(timeout=5)
         node.destroy_node()
         rclpy.shutdown(context=context)
-        node_proc.terminate()
-        node_proc.wait(timeout=20)
+        if not stop_node(node_proc):
+            print(f"videopose: {module} did not exit {EXIT_S:.0f} s after SIGTERM and was killed (see {log})",
+                  file=sys.stderr)
     return run
+
+
+def stop_node(process: subprocess.Popen, timeout_s: float | None = None) -> bool:
+    """SIGTERM the node and wait for it; one still running ``timeout_s`` later is killed, so that a
+    node hung in its DDS shutdown cannot end a measurement with a traceback. True if it exited."""
+    process.terminate()
+    try:
+        process.wait(timeout=EXIT_S if timeout_s is None else timeout_s)
+        return True
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        return False
 
 
 def wait_for_answer(run: LiveRun, stamp: int, images: int, timeout_s: float = QUIET_S) -> bool:

@@ -4,6 +4,8 @@ and a live table that agrees with the offline replay of the same bag."""
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -16,7 +18,7 @@ from rosbags.highlevel import AnyReader
 from bags import topics
 from bags.bench import bench_node
 from bags.convert import convert_sequence
-from bags.live import LiveRun, latency_summary, run_live, score_live, wait_for_answer, write_recording
+from bags.live import LiveRun, latency_summary, run_live, score_live, stop_node, wait_for_answer, write_recording
 from bags.player import play
 from bags.reader import read_frames
 from bags.replay import replay
@@ -168,6 +170,17 @@ def test_lockstep_waits_for_the_answer_to_the_image_before() -> None:
     assert wait_for_answer(run, 3, images=3, timeout_s=10.0)
     # diagnostics that have not yet counted image 4 keep it waiting until the timeout
     assert not wait_for_answer(run, 4, images=4, timeout_s=0.3)
+
+
+def test_a_node_that_ignores_sigterm_is_killed_not_waited_on_forever() -> None:
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, sys, time; "
+                                 "signal.signal(signal.SIGTERM, signal.SIG_IGN); print(flush=True); time.sleep(60)"],
+                                stdout=subprocess.PIPE)
+    stubborn.stdout.readline()  # its handler is set
+    assert not stop_node(stubborn, timeout_s=0.5)
+    assert stubborn.returncode == -9  # SIGKILL
+    polite = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    assert stop_node(polite, timeout_s=10) and polite.returncode == -15  # SIGTERM
 
 
 def test_latency_is_measured_from_image_publication_to_pose_publication_and_to_delivery() -> None:
