@@ -173,10 +173,11 @@ def test_lockstep_waits_for_the_answer_to_the_image_before() -> None:
 
 
 def test_a_node_that_ignores_sigterm_is_killed_not_waited_on_forever() -> None:
-    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, sys, time; "
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, time; "
                                  "signal.signal(signal.SIGTERM, signal.SIG_IGN); print(flush=True); time.sleep(60)"],
                                 stdout=subprocess.PIPE)
-    stubborn.stdout.readline()  # its handler is set
+    with stubborn.stdout:
+        stubborn.stdout.readline()  # its handler is set
     assert not stop_node(stubborn, timeout_s=0.5)
     assert stubborn.returncode == -9  # SIGKILL
     polite = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
