@@ -214,12 +214,12 @@ def run_live(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", 
     return run
 
 
-def stop_node(process: subprocess.Popen, timeout_s: float | None = None) -> bool:
+def stop_node(process: subprocess.Popen, timeout_s: float = EXIT_S) -> bool:
     """SIGTERM the node and wait for it; one still running ``timeout_s`` later is killed, so that a
     node hung in its DDS shutdown cannot end a measurement with a traceback. True if it exited."""
     process.terminate()
     try:
-        process.wait(timeout=EXIT_S if timeout_s is None else timeout_s)
+        process.wait(timeout=timeout_s)
         return True
     except subprocess.TimeoutExpired:
         process.kill()
