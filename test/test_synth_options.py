@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence, blur_along
@@ -61,6 +61,7 @@ def test_motion_blur_and_exposure_change_only_the_colour() -> None:
 
 @settings(max_examples=30, deadline=None)
 @given(du=st.floats(-12, 12), dv=st.floats(-12, 12))
+@example(du=1.0, dv=3.0)  # a 3.2 px streak, where a fixed 0.95 cosine failed on the grid
 def test_blur_draws_a_streak_as_long_as_the_motion_along_it(du: float, dv: float) -> None:
     """A point of light becomes a line: its intensity-weighted spread lies along the motion, about
     as long as it; under a pixel of motion the image is unchanged."""
@@ -80,7 +81,10 @@ def test_blur_draws_a_streak_as_long_as_the_motion_along_it(du: float, dv: float
     axis = evecs[:, -1]
     direction = np.array([du, dv]) / length
     if length >= 3.0:
-        assert abs(axis @ direction) > 0.95
+        # The kernel's end pixels sit up to half a pixel off the true line on either side, so on the
+        # pixel grid the streak's axis can tilt by up to atan(1 / L) (18 degrees at 3 px, 5 at 12).
+        tilt = np.degrees(np.arccos(min(1.0, abs(axis @ direction))))
+        assert tilt <= np.degrees(np.arctan(1.0 / length)) + 1.5
     assert np.sqrt(12.0 * evals[-1]) == pytest.approx(length, abs=1.5)  # a uniform line of length L: var L^2/12
 
 
