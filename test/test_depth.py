@@ -16,7 +16,14 @@ from scipy.spatial.transform import Rotation
 from msg_adapters.sensors import MessageError, depth_to_metres
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points
 from videopose_ros.evaluate import gt_boxes
-from videopose_ros.inference.depth import ObjectModel, kabsch, refine_with_depth, spread_rotations
+from videopose_ros.inference.depth import (
+    DepthTask,
+    ObjectModel,
+    kabsch,
+    refine_objects,
+    refine_with_depth,
+    spread_rotations,
+)
 from videopose_ros.inference.frames import DepthConfig
 
 
@@ -117,6 +124,31 @@ def test_icp_recovers_the_pose_from_the_rendered_depth(synthetic_root: Path, tur
         assert result.measured and result.pixels >= 30
         errors.append(np.linalg.norm(result.translation - pose[:3, 3]))
     assert len(errors) >= 5 and np.median(errors) < 0.01, errors
+
+
+@pytest.mark.parametrize("max_ms", [None, 1000.0])
+def test_a_frames_objects_refined_together_give_what_each_gives_alone(synthetic_root: Path, max_ms: float | None
+                                                                      ) -> None:
+    """The batched ICP keeps the objects apart: every object of a frame (starts spread over SO(3)
+    for some, an object off the image between them) gets the result it gets on its own."""
+    objects = _objects(synthetic_root)
+    frame = objects[0][0]
+    own = [(box, pose, model) for f, box, pose, model in objects if f is frame]
+    assert len(own) >= 2
+    config = DepthConfig(max_ms=max_ms)
+    spread = spread_rotations(6)
+    tasks = [DepthTask(pose[:3, :3], pose[:3, 3] * 1.05, box, model, None, spread[: 3 * (i % 2)])
+             for i, (box, pose, model) in enumerate(own)]
+    tasks.insert(1, DepthTask(own[0][1][:3, :3], own[0][1][:3, 3], np.array([-50.0, -50.0, -10.0, -10.0]),
+                              own[0][2]))
+    together = refine_objects(tasks, frame.depth, frame.K, config)
+    alone = [refine_objects([task], frame.depth, frame.K, config)[0] for task in tasks]
+    assert [r.measured for r in together] == [r.measured for r in alone] == [True, False] + [True] * (len(own) - 1)
+    for a, b in zip(together, alone, strict=True):
+        np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-9)
+        np.testing.assert_allclose(a.translation, b.translation, atol=1e-9)
+        assert a.pixels == b.pixels and a.reason == b.reason
+        assert np.isnan(a.rms_m) == np.isnan(b.rms_m) and (np.isnan(a.rms_m) or abs(a.rms_m - b.rms_m) < 1e-9)
 
 
 @pytest.mark.parametrize("bad", ["zeros", "nan", "outside"])

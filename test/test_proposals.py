@@ -9,6 +9,9 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from videopose_ros.inference.proposals import box_iou, label_map, label_proposals, match_to_ground_truth
 
@@ -122,6 +125,17 @@ def test_label_map_is_the_argmax_over_classes_first_class_on_ties() -> None:
     assert labels.dtype == np.int64
     np.testing.assert_array_equal(labels, logits.numpy().argmax(axis=0))
     assert labels[0, 0] == 0 and labels[5, 5] == 3
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float32, st.tuples(st.integers(1, 6), st.integers(1, 9), st.integers(1, 9)),
+              elements=st.integers(-2, 2).map(float)))
+def test_label_map_is_numpys_argmax_on_maps_full_of_ties(logits: np.ndarray) -> None:
+    """Few distinct values, so most pixels tie between classes: numpy's argmax (first on ties)
+    is the reference, for arrays and tensors alike."""
+    expected = logits.argmax(axis=0)
+    np.testing.assert_array_equal(label_map(logits), expected)
+    np.testing.assert_array_equal(label_map(torch.from_numpy(logits)), expected)
 
 
 def test_touching_objects_of_different_classes_are_separate_proposals() -> None:

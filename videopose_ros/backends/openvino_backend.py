@@ -73,6 +73,6 @@ class OpenVinoBackend(ExportedBackend):
 
     def _run(self, graph: str, feeds: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         request, names = self._dense if graph == "dense" else self._objects_for(len(feeds["boxes"]))
-        request.infer(feeds)
+        request.infer(feeds, share_inputs=True)  # the feeds are read in place, not copied first
         # copies: the request's output buffers are overwritten by its next run
         return {name: np.array(request.get_tensor(name).data) for name in names}

@@ -8,7 +8,9 @@ extent (a camera sees the near surface, the pose names the centre). Then a few i
 point-to-point ICP (nearest model point in the object frame, the rigid fit by Kabsch's SVD) move
 the model onto the points, within a time bound per object. Nearest points come from a lookup table
 over a box around the model (``ClosestPoints``, built once per class with ``scipy.spatial.cKDTree``):
-one array index per point instead of a tree search, which was most of the stage's time.
+one array index per point instead of a tree search, which was most of the stage's time. The ICP
+steps of all of a frame's objects run together (``refine_objects``): one batched fit per step for
+every object and start, since the Python calls, not the arithmetic, were what remained.
 Every failure keeps the RGB estimate and says why, so a bad depth image never costs a pose.
 """
 
@@ -51,8 +53,12 @@ class ClosestPoints:
     def nearest(self, query: np.ndarray) -> np.ndarray:
         """The nearest model point's index for each row of ``query`` (n, 3)."""
         cell = np.floor((query - self.origin) / self.cell).astype(np.intp)
-        np.clip(cell, 0, np.array(self.index.shape) - 1, out=cell)
-        return self.index[cell[:, 0], cell[:, 1], cell[:, 2]]
+        np.minimum(np.maximum(cell, 0, out=cell), self._last_cell, out=cell)  # ufuncs: np.clip costs more here
+        return self.index.ravel()[(cell[:, 0] * self.index.shape[1] + cell[:, 1]) * self.index.shape[2] + cell[:, 2]]
+
+    @property
+    def _last_cell(self) -> np.ndarray:
+        return np.array(self.index.shape) - 1
 
 
 @dataclass(frozen=True)
@@ -74,9 +80,7 @@ class ObjectModel:
         """(distance, index) of each object-frame point's nearest model point, as
         ``cKDTree.query`` gives them; distances beyond ``upper`` are infinite."""
         index = self.closest.nearest(local)
-        distance = np.linalg.norm(local - self.points[index], axis=1)
-        distance[distance > upper] = np.inf
-        return distance, index
+        return _distances(local, self.points[index], upper), index
 
 
 @dataclass(frozen=True)
@@ -139,13 +143,14 @@ def kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def weighted_kabsch(source: np.ndarray, target: np.ndarray,
                     weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``kabsch`` for S fits at once: ``source`` (S, n, 3) onto the same ``target`` (n, 3), each
-    point weighted by ``weight`` (S, n; 0 leaves it out). Returns R (S, 3, 3) and t (S, 3); a fit
-    with no weight at all is meaningless (callers skip it)."""
-    share = weight / np.maximum(weight.sum(axis=1), 1e-12)[:, None]
-    mu_s = np.einsum("sk,ski->si", share, source)
-    mu_t = share @ target
-    H = np.einsum("sk,ski,skj->sij", weight, source - mu_s[:, None], target[None] - mu_t[:, None])
+    """``kabsch`` for S fits at once: ``source`` (S, n, 3) onto ``target`` (S, n, 3, or n, 3 shared
+    by all), each point weighted by ``weight`` (S, n; 0 leaves it out). Returns R (S, 3, 3) and
+    t (S, 3); a fit with no weight at all is meaningless (callers skip it)."""
+    target = np.broadcast_to(target, source.shape)
+    share = (weight / np.maximum(weight.sum(axis=1), 1e-12)[:, None])[:, None]  # (S, 1, n)
+    mu_s, mu_t = (share @ source)[:, 0], (share @ target)[:, 0]
+    # batched matrix products rather than einsum, whose loops over these small axes were slower
+    H = np.swapaxes((source - mu_s[:, None]) * weight[..., None], 1, 2) @ (target - mu_t[:, None])
     U, _, Vt = np.linalg.svd(H)
     V, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
     flip = np.sign(np.linalg.det(V @ Ut))
@@ -153,7 +158,7 @@ def weighted_kabsch(source: np.ndarray, target: np.ndarray,
     D = np.repeat(np.eye(3)[None], len(source), axis=0)
     D[:, 2, 2] = flip
     R = V @ D @ Ut
-    return R, mu_t - np.einsum("sij,sj->si", R, mu_s)
+    return R, mu_t - (R @ mu_s[..., None])[..., 0]
 
 
 def near_band(points: np.ndarray, half_width: float) -> np.ndarray:
@@ -165,63 +170,155 @@ def near_band(points: np.ndarray, half_width: float) -> np.ndarray:
     return points[np.abs(points[:, 2] - median) <= half_width]
 
 
+@dataclass(frozen=True)
+class DepthTask:
+    """One object's input to the depth stage: the network's pose, its box in the depth image's
+    pixels (x1 y1 x2 y2, pixel edges), its model, its label mask (H x W bool, or None) and the
+    rotations ICP starts from besides the network's."""
+
+    rotation: np.ndarray  # 3 x 3 object -> camera
+    translation: np.ndarray  # (3,)
+    box: np.ndarray
+    model: ObjectModel
+    mask: np.ndarray | None = None
+    starts: Sequence[np.ndarray] = ()
+
+
 def refine_with_depth(rotation: np.ndarray, translation: np.ndarray, box: np.ndarray, depth: np.ndarray,
                       K: np.ndarray, model: ObjectModel, mask: np.ndarray | None,
                       config: DepthConfig, starts: Sequence[np.ndarray] = ()) -> DepthResult:
-    """The pose of one object after the depth stage (see the module docstring). ICP starts from the
-    network's rotation and from each of ``starts`` (the track's last refined rotation, rotations
-    spread over SO(3)); with several, they are screened on a subset of the points and the best is
-    refined on all. The fit with the smallest truncated residual wins; near-ties (``config.tie``)
-    go to the fit nearest the network's rotation."""
-    rotation = np.asarray(rotation, dtype=np.float64)
-    translation = np.asarray(translation, dtype=np.float64)
-    points, _ = object_points(depth, K, box, mask, config)
-    points = near_band(points, config.band * model.half_extent)
-    if len(points) < config.min_pixels:
-        return DepthResult(rotation, translation, False, "too few depth pixels", len(points))
-    if translation[2] <= 1e-6 or not np.all(np.isfinite(translation)):
-        return DepthResult(rotation, translation, False, "behind the camera", len(points))
-    depth_z = float(np.median(points[:, 2])) + model.half_extent
-    if config.ray == "points":  # the visible surface's median direction: lateral error from the depth image
-        ray = np.median(points[:, :2] / points[:, 2:], axis=0)
-        t = np.array([ray[0] * depth_z, ray[1] * depth_z, depth_z])
-    else:  # the network's ray, the measured depth
-        t = translation * (depth_z / translation[2])
-    if config.icp == "none":
-        return DepthResult(rotation, t, True, "", len(points))
-    candidates = [rotation, *(np.asarray(R0, dtype=np.float64) for R0 in starts)]
-    if len(candidates) > 1:  # screen the starts cheaply on a subset of the points, refine the best
-        subset = points[np.linspace(0, len(points) - 1, min(len(points), 150)).astype(int)]
-        screened = _closest_good_fit(_screen(np.stack(candidates), t, subset, model, config), rotation, config.tie)
-        candidates, t = [screened[0]], screened[1]
-    R, t_fit, rms, _ = _icp(candidates[0], t, points, model, config)
-    return DepthResult(R, t_fit, True, "", len(points), rms)
+    """The pose of one object after the depth stage (``refine_objects`` for one object)."""
+    return refine_objects([DepthTask(rotation, translation, box, model, mask, tuple(starts))], depth, K, config)[0]
 
 
-def _screen(starts: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel, config: DepthConfig,
-            iterations: int = 5) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
-    """``_icp`` from every rotation of ``starts`` (S, 3, 3) at once, ``iterations`` steps each, on
-    ``points``: one nearest-point lookup and one batched SVD per step for all starts, instead of one per
-    start (the Python calls, not the arithmetic, were the depth stage's cost)."""
-    count, n = len(starts), len(points)
-    R, T = starts.copy(), np.repeat(t[None], count, axis=0)
-    radius = max(4.0 * model.half_extent, 2.0 * config.inlier_m)
+@dataclass
+class _Fitting:
+    """An object that passed the depth checks, on its way through ICP."""
+
+    index: int  # in the caller's tasks
+    rotation: np.ndarray  # the network's
+    start: np.ndarray  # the rotation ICP refines from
+    t: np.ndarray  # the depth-measured translation, then the screened fit's
+    points: np.ndarray  # (n, 3) its depth points, camera frame
+    model: ObjectModel
+    candidates: list[np.ndarray]  # the network's rotation and the task's starts
+
+
+def refine_objects(tasks: Sequence[DepthTask], depth: np.ndarray, K: np.ndarray,
+                   config: DepthConfig) -> list[DepthResult]:
+    """The poses of a frame's objects after the depth stage (see the module docstring), in the
+    order of ``tasks``. ICP starts from the network's rotation and from each of the task's
+    ``starts`` (the track's last refined rotation, rotations spread over SO(3)); with several,
+    they are screened on a subset of the points and the best is refined on all. The fit with the
+    smallest truncated residual wins; near-ties (``config.tie``) go to the fit nearest the
+    network's rotation. ``config.max_ms`` bounds ICP at that many milliseconds per object, for
+    all objects together (they are refined in one loop)."""
+    results: list[DepthResult | None] = []
+    fitting: list[_Fitting] = []
+    for index, task in enumerate(tasks):
+        rotation = np.asarray(task.rotation, dtype=np.float64)
+        translation = np.asarray(task.translation, dtype=np.float64)
+        model = task.model
+        points, _ = object_points(depth, K, task.box, task.mask, config)
+        points = near_band(points, config.band * model.half_extent)
+        if len(points) < config.min_pixels:
+            results.append(DepthResult(rotation, translation, False, "too few depth pixels", len(points)))
+            continue
+        if translation[2] <= 1e-6 or not np.all(np.isfinite(translation)):
+            results.append(DepthResult(rotation, translation, False, "behind the camera", len(points)))
+            continue
+        depth_z = float(np.median(points[:, 2])) + model.half_extent
+        if config.ray == "points":  # the visible surface's median direction: lateral error from the depth image
+            ray = np.median(points[:, :2] / points[:, 2:], axis=0)
+            t = np.array([ray[0] * depth_z, ray[1] * depth_z, depth_z])
+        else:  # the network's ray, the measured depth
+            t = translation * (depth_z / translation[2])
+        if config.icp == "none":
+            results.append(DepthResult(rotation, t, True, "", len(points)))
+            continue
+        results.append(None)
+        candidates = [rotation, *(np.asarray(R0, dtype=np.float64) for R0 in task.starts)]
+        fitting.append(_Fitting(index, rotation, rotation, t, points, model, candidates))
+    screening = [f for f in fitting if len(f.candidates) > 1]
+    if screening:  # screen the starts cheaply on a subset of the points, refine the best
+        subsets = [f.points[np.linspace(0, len(f.points) - 1, min(len(f.points), 150)).astype(int)] for f in screening]
+        screened = _screen([np.stack(f.candidates) for f in screening], [f.t for f in screening], subsets,
+                           [f.model for f in screening], config)
+        for f, fits in zip(screening, screened, strict=True):
+            f.start, f.t = _closest_good_fit(fits, f.rotation, config.tie)[:2]
+    if fitting:
+        R, t, rms = _icp(np.stack([f.start for f in fitting]), np.stack([f.t for f in fitting]),
+                         [f.points for f in fitting], [f.model for f in fitting], config)
+        for k, f in enumerate(fitting):
+            results[f.index] = DepthResult(R[k], t[k], True, "", len(f.points), float(rms[k]))
+    return [result for result in results if result is not None]
+
+
+def _padded(point_sets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Point sets of different sizes as one (O, n, 3) array (zeros after each set's end) and the
+    mask (O, n) of real points."""
+    size = max(len(p) for p in point_sets)
+    points = np.zeros((len(point_sets), size, 3))
+    real = np.zeros((len(point_sets), size), dtype=bool)
+    for o, p in enumerate(point_sets):
+        points[o, : len(p)], real[o, : len(p)] = p, True
+    return points, real
+
+
+def _distances(local: np.ndarray, matched: np.ndarray, upper: float) -> np.ndarray:
+    """Row-wise distances between points (n, 3) and their matches, infinite beyond ``upper``."""
+    offset = local - matched
+    distance = np.sqrt((offset * offset).sum(axis=1))
+    distance[distance > upper] = np.inf
+    return distance
+
+
+def _nearest(models: list[ObjectModel], owner: np.ndarray, local: np.ndarray,
+             radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For fits (F, n, 3) of object-frame points, each fit of object ``owner[f]``: the distance
+    (F, n; infinite beyond that object's ``radius``) to the nearest model point, and that point."""
+    fits, size, _ = local.shape
+    distance, matched = np.empty((fits, size)), np.empty((fits, size, 3))
+    for o, model in enumerate(models):
+        rows = np.flatnonzero(owner == o)
+        if len(rows):
+            points = local[rows].reshape(-1, 3)
+            found = model.points[model.closest.nearest(points)]
+            distance[rows] = _distances(points, found, float(radius[o])).reshape(len(rows), size)
+            matched[rows] = found.reshape(len(rows), size, 3)
+    return distance, matched
+
+
+def _screen(starts: list[np.ndarray], t: list[np.ndarray], points: list[np.ndarray], models: list[ObjectModel],
+            config: DepthConfig, iterations: int = 5) -> list[list[tuple[np.ndarray, np.ndarray, float, float]]]:
+    """For each object o: ICP from every rotation of ``starts[o]`` (S, 3, 3) and ``t[o]``,
+    ``iterations`` steps each, on ``points[o]``, as fits (R, t, nan, truncated residual). All
+    objects' starts step together: one batched SVD per step. A start whose inliers fall below what
+    a fit needs stops there (its radius only shrinks, so it would not recover)."""
+    P, real = _padded(points)
+    owner = np.concatenate([np.full(len(s), o) for o, s in enumerate(starts)])
+    R = np.concatenate(starts)
+    T = np.stack([t[o] for o in owner])
+    radius = np.array([max(4.0 * m.half_extent, 2.0 * config.inlier_m) for m in models])
     enough = max(config.min_pixels // 2, 6)
+    observed, own_real = P[owner], real[owner]
     for _ in range(iterations):
-        local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)  # R^T (p - t) per start
-        distance, index = model.query(local.reshape(-1, 3), radius)
-        inlier = np.isfinite(distance).reshape(count, n)
+        local = (observed - T[:, None]) @ R  # R^T (p - t) per fit, point by point
+        distance, matched = _nearest(models, owner, local, radius)
+        inlier = np.isfinite(distance) & own_real
         live = inlier.sum(axis=1) >= enough
         if not live.any():
             break
-        matched = model.points[np.where(inlier.reshape(-1), index, 0)].reshape(count, n, 3)
-        R_new, T_new = weighted_kabsch(matched, points, inlier.astype(np.float64))
+        R_new, T_new = weighted_kabsch(matched, observed, inlier.astype(np.float64))
         R[live], T[live] = R_new[live], T_new[live]
-        radius = max(config.inlier_m, 0.5 * radius)
-    local = np.einsum("skj,sji->ski", points[None] - T[:, None], R)
-    distance, _ = model.query(local.reshape(-1, 3))
-    truncated = np.mean(np.minimum(distance.reshape(count, n), config.inlier_m) ** 2, axis=1)
-    return [(R[i], T[i], float("nan"), float(truncated[i])) for i in range(count)]
+        radius = np.maximum(config.inlier_m, 0.5 * radius)
+    local = (observed - T[:, None]) @ R
+    distance, _ = _nearest(models, owner, local, np.full(len(models), np.inf))
+    truncated = (np.minimum(distance, config.inlier_m) ** 2 * own_real).sum(axis=1) / own_real.sum(axis=1)
+    fits: list[list[tuple[np.ndarray, np.ndarray, float, float]]] = [[] for _ in models]
+    for f, o in enumerate(owner):
+        fits[o].append((R[f], T[f], float("nan"), float(truncated[f])))
+    return fits
 
 
 def _closest_good_fit(fits: list[tuple[np.ndarray, np.ndarray, float, float]], rotation: np.ndarray,
@@ -253,33 +350,45 @@ def spread_rotations(count: int) -> list[np.ndarray]:
     return list(Rotation.from_quat(q).as_matrix())
 
 
-def _icp(R: np.ndarray, t: np.ndarray, points: np.ndarray, model: ObjectModel,
-         config: DepthConfig) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Point-to-point ICP of the observed ``points`` (camera frame) onto the model: each point is
-    matched to its nearest model point (in the object frame), the pose refitted. The match radius
-    starts at the object's size and shrinks to ``inlier_m``; the loop stops at the iteration
-    count, the time bound or convergence. Returns the pose, the inlier RMS and the truncated
-    residual (mean of min(d, inlier_m)^2 over all points) that ranks fits from different starts."""
-    deadline = time.perf_counter() + (config.max_ms / 1000.0 if config.max_ms is not None else float("inf"))
-    radius = max(4.0 * model.half_extent, 2.0 * config.inlier_m)
-    rms = float("nan")
+def _icp(R: np.ndarray, t: np.ndarray, points: list[np.ndarray], models: list[ObjectModel],
+         config: DepthConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point-to-point ICP of each object's observed ``points[o]`` (camera frame) onto its model,
+    from R[o] (O, 3, 3) and t[o] (O, 3), all objects in one loop: each point is matched to its
+    nearest model point (in the object frame), the pose refitted. The match radius starts at the
+    object's size and shrinks to ``inlier_m``; an object stops at the iteration count, at
+    convergence or with too few inliers, all of them at the time bound (``max_ms`` per object).
+    Returns the poses and each object's inlier RMS (nan where no step was taken)."""
+    count = len(models)
+    bound = config.max_ms / 1000.0 * count if config.max_ms is not None else float("inf")
+    deadline = time.perf_counter() + bound
+    P, real = _padded(points)
+    R, t = R.copy(), t.copy()
+    radius = np.array([max(4.0 * m.half_extent, 2.0 * config.inlier_m) for m in models])
+    rms = np.full(count, np.nan)
+    enough = max(config.min_pixels // 2, 6)
+    active = np.arange(count)  # the objects still refining
     for _ in range(config.icp_iterations):
-        local = (points - t) @ R  # R^T (p - t), row by row
-        distance, index = model.query(local, radius)
-        inlier = np.isfinite(distance)
-        if np.count_nonzero(inlier) < max(config.min_pixels // 2, 6):
+        observed, Ra, ta = P[active], R[active], t[active]
+        local = (observed - ta[:, None]) @ Ra  # R^T (p - t), point by point
+        distance, matched = _nearest(models, active, local, radius)
+        inlier = np.isfinite(distance) & real[active]
+        inliers = inlier.sum(axis=1)
+        enough_here = inliers >= enough
+        if not enough_here.any():
             break
-        rms = float(np.sqrt(np.mean(distance[inlier] ** 2)))
-        matched = model.points[index[inlier]]
+        rms[active[enough_here]] = np.sqrt((np.where(inlier, distance, 0.0) ** 2).sum(axis=1)[enough_here]
+                                           / inliers[enough_here])
+        weight = inlier.astype(np.float64)
         if config.icp_rotation:
-            R_new, t_new = kabsch(matched, points[inlier])
-        else:
-            R_new, t_new = R, (points[inlier] - matched @ R.T).mean(axis=0)
-        step = np.linalg.norm(t_new - t)
-        R, t = R_new, t_new
-        radius = max(config.inlier_m, 0.5 * radius)
-        if step < 1e-4 or time.perf_counter() > deadline:
+            R_new, t_new = weighted_kabsch(matched, observed, weight)
+        else:  # the mean offset of the inliers from their rotated model points
+            offset = (observed - matched @ np.swapaxes(Ra, 1, 2)) * weight[..., None]
+            R_new, t_new = Ra, offset.sum(axis=1) / np.maximum(inliers, 1)[:, None]
+        step = np.linalg.norm(t_new - ta, axis=1)
+        moved = active[enough_here]
+        R[moved], t[moved] = R_new[enough_here], t_new[enough_here]
+        radius = np.maximum(config.inlier_m, 0.5 * radius)
+        active = active[enough_here & (step >= 1e-4)]
+        if len(active) == 0 or time.perf_counter() > deadline:
             break
-    distance, _ = model.query((points - t) @ R)
-    truncated = float(np.mean(np.minimum(distance, config.inlier_m) ** 2))
-    return R, t, rms, truncated
+    return R, t, rms

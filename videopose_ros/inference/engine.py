@@ -32,7 +32,7 @@ import torch
 
 from videopose_ros.backends import InferenceBackend, TorchBackend, open_backend
 from videopose_ros.geometry import grow_boxes, matrix_to_quat, quat_to_matrix, scale_intrinsics, scale_pixels
-from videopose_ros.inference.depth import ObjectModel, refine_with_depth, spread_rotations
+from videopose_ros.inference.depth import DepthTask, ObjectModel, refine_objects, spread_rotations
 from videopose_ros.inference.frames import EngineConfig, EngineFrame, ExternalBox, ObjectPose
 from videopose_ros.inference.fusion import TrackFusion, pose_covariance, ray_covariance
 from videopose_ros.inference.proposals import label_map, label_proposals
@@ -184,10 +184,10 @@ class PoseEstimator:
         sx, sy = width / w, height / h
         if (w, h) != (width, height):
             rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA if width < w else cv2.INTER_LINEAR)
-        elif not rgb.flags.writeable:  # e.g. a view of a message's read-only buffer: torch wants to own it
-            rgb = rgb.copy()
-        image = torch.from_numpy(np.ascontiguousarray(rgb)).to(self.device).permute(2, 0, 1)[None].float().div_(255)
-        return image, sx, sy
+        # in numpy, so that no torch thread pool runs here (``encode`` may run on a thread of its
+        # own); channels-last strides, as the backends take it
+        pixels = np.divide(np.ascontiguousarray(rgb).transpose(2, 0, 1)[None], np.float32(255.0), dtype=np.float32)
+        return torch.from_numpy(pixels).to(self.device), sx, sy
 
     @torch.inference_mode()
     def encode(self, rgb: np.ndarray) -> EncodedImage:
@@ -348,14 +348,17 @@ class PoseEstimator:
             return measured
         labels = self.last_labels if self.config.depth.label_mask else None
         height, width = depth.shape
+        tasks = []
         for i, class_id in enumerate(class_ids):
             mask = None
             if labels is not None:
                 mask = cv2.resize((labels == class_id).astype(np.uint8), (width, height),
                                   interpolation=cv2.INTER_NEAREST).astype(bool)
+            model = self._object_model(self.classes[int(class_id) - 1])
+            tasks.append(DepthTask(rotations[i], translations[i], image_boxes[i], model, mask, starts[i]))
+        results = refine_objects(tasks, depth, frame.K, self.config.depth)
+        for i, (class_id, result) in enumerate(zip(class_ids, results, strict=True)):
             name = self.classes[int(class_id) - 1]
-            result = refine_with_depth(rotations[i], translations[i], image_boxes[i], depth, frame.K,
-                                       self._object_model(name), mask, self.config.depth, starts[i])
             if result.measured:
                 rotations[i], translations[i] = result.rotation, result.translation
                 measured[i] = True

@@ -25,18 +25,30 @@ class Proposal:
     area: int  # pixels
 
 
-def _as_logits(label_logits: torch.Tensor | np.ndarray) -> torch.Tensor:
-    logits = torch.as_tensor(label_logits).detach().float().cpu()
+def _as_logits(label_logits: torch.Tensor | np.ndarray) -> np.ndarray:
+    """The logits as a C-contiguous float32 array (C + 1, H, W): one class's plane is then one
+    block of memory, which the per-class passes below read."""
+    if isinstance(label_logits, torch.Tensor):
+        label_logits = label_logits.detach().float().cpu().numpy()
+    logits = np.ascontiguousarray(label_logits, dtype=np.float32)
     if logits.ndim != 3:
-        raise ValueError(f"label logits must be (C + 1, H, W), got shape {tuple(logits.shape)}")
+        raise ValueError(f"label logits must be (C + 1, H, W), got shape {logits.shape}")
     return logits
 
 
 def label_map(label_logits: torch.Tensor | np.ndarray) -> np.ndarray:
     """The predicted segmentation (H, W) int64: the argmax over the classes of logits (C + 1, H, W),
-    the first class on ties. ``max(dim=0)``: torch's ``argmax`` over the leading axis of a
-    channels-first map takes about 14 ms at 320x240 here, ``max`` about 2."""
-    return _as_logits(label_logits).max(dim=0).indices.numpy()
+    the first class on ties. One running maximum over the class planes: at 320x240 with 22
+    classes it takes a fraction of numpy's ``argmax(axis=0)`` (which walks the classes with a
+    stride of a plane) and of torch's ``max(dim=0)`` (``docs/results/amx_object/``)."""
+    logits = _as_logits(label_logits)
+    best = logits[0].copy()
+    labels = np.zeros(best.shape, dtype=np.int64)
+    for class_id in range(1, logits.shape[0]):
+        higher = logits[class_id] > best  # strictly: a tie keeps the earlier class
+        labels[higher] = class_id
+        np.maximum(best, logits[class_id], out=best)
+    return labels
 
 
 def label_proposals(
@@ -51,12 +63,12 @@ def label_proposals(
 
     Only what a proposal needs is computed: classes with fewer than ``min_area`` pixels in all
     are skipped, components are searched within each class's bounding rectangle, and the softmax
-    is taken at the pixels of kept components only (12.8 -> 2 ms at 320x240 with 10 classes seen).
+    is taken at the pixels of kept components only. There the component's class holds the largest
+    logit, so its probability is 1 / sum_k exp(logit_k - logit_class), which cannot overflow.
     """
     logits = _as_logits(label_logits)
     labels = label_map(logits) if labels is None else labels
     areas = np.bincount(labels.ravel(), minlength=logits.shape[0])
-    pixels_last = logits.permute(1, 2, 0).numpy()  # (H, W, C + 1): one pixel's logits side by side
     found: list[Proposal] = []
     for class_id in np.flatnonzero(areas >= max(min_area, 1)):
         if class_id == 0:
@@ -73,8 +85,8 @@ def label_proposals(
             if area < min_area:
                 continue
             ys, xs = np.nonzero(components == index)
-            probabilities = torch.softmax(torch.from_numpy(pixels_last[ys + y0, xs + x0]), dim=1)
-            score = float(probabilities[:, class_id].numpy().mean())
+            own = logits[:, ys + y0, xs + x0]  # (C + 1, pixels)
+            score = float(np.mean(1.0 / np.exp(own - own[class_id]).sum(axis=0)))
             box = np.array([x0 + x - 0.5, y0 + y - 0.5, x0 + x + w - 0.5, y0 + y + h - 0.5])
             mine.append(Proposal(int(class_id), box, score, area))
         mine.sort(key=lambda p: -p.score)
