@@ -9,8 +9,9 @@ node's name (``~/detections``, ``~/poses``, ``~/pose_<class>``, ``~/markers``, `
 ``~/overlay``), ``/tf`` and ``/diagnostics``; ``~/reset`` clears the memory. Inference runs on one
 worker thread with a one-frame slot: the newest frame replaces one still waiting, and the
 replaced one is counted as skipped, so callbacks never block and nothing queues without bound.
-While that thread is idle, an arriving image's dense stage (most of the engine's time) starts at
-once, before its camera_info and detections have come and been paired (``encode_early``).
+An arriving image's dense stage starts at once on a thread of its own (``encode_early``), before
+its camera_info and detections have come and been paired, and beside the previous frame's
+per-object stage (``inference.early_encoder``).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ from msg_adapters.sensors import (
 from msg_adapters.types import RclpyTypes, header, stamp_ns
 from videopose_ros.backends.choice import BACKEND_CHOICES, PRECISION_CHOICES, choose_backend
 from videopose_ros.data.shapes import class_extents
-from videopose_ros.inference.engine import EncodedImage, PoseEstimator
+from videopose_ros.inference.early_encoder import EarlyEncoder
+from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.inference.frames import (
     DEFAULT_ROI_GROWTH,
     FUSION_MODES,
@@ -90,15 +92,6 @@ class PendingFrame:
     frame: EngineFrame
     received: float  # time.monotonic() when the image arrived
     submitted: float  # time.monotonic() when it was converted and put in the slot
-
-
-@dataclass
-class EarlyEncoding:
-    """An image's dense stage, run while the image waited for its partners."""
-
-    encoded: EncodedImage
-    started: float  # time.monotonic()
-    ended: float
 
 
 #: The node's stages, timed per frame and reported as medians on /diagnostics (``stage_<name>_ms``):
@@ -130,9 +123,6 @@ class PoseNode(Node):
         self.types = RclpyTypes()
         choice = p["backend_choice"]
         self._slot: PendingFrame | None = None
-        self._early: np.ndarray | None = None  # an image's pixels offered to the idle thread
-        self._encoding: EarlyEncoding | None = None  # its dense stage, for when it is paired
-        self._busy = False  # the inference thread is at work
         self._slot_lock = threading.Condition()
         self._stop = False
         self._reset_requested = False  # ~/reset: the inference thread clears the memory between steps
@@ -154,7 +144,10 @@ class PoseNode(Node):
         self.sync_tolerance_ns = int(p["sync_tolerance_s"] * 1e9)
         self.use_detections = p["use_detections"]
         self.rectified = p["rectified"]
-        self.encode_early = p["encode_early"]
+        # eager torch on the CPU keeps its thread pool per thread (videopose_ros.owned_thread): a
+        # second thread running it would contend with the inference thread, so it encodes in the step
+        early = p["encode_early"] and not (choice.backend == "torch" and p["device"] == "cpu")
+        self._encoder = EarlyEncoder(self.engine.encode) if early else None
 
         qos = qos_profile_sensor_data if p["input_qos"] == "sensor_data" else QoSProfile(
             depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -226,7 +219,9 @@ class PoseNode(Node):
         self.declare_parameter("threads", 0, ParameterDescriptor(
             description="inference threads; 0: the cores this process may use", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
-        self.declare_parameter("warm_up_objects", 5, ParameterDescriptor(
+        # 12: the label head proposes 5 to 15 ROIs a frame in 5-object scenes (false positives
+        # among them), and a count first seen while streaming costs a 0.3 s compile beside the stream
+        self.declare_parameter("warm_up_objects", 12, ParameterDescriptor(
             description="at start, run the model once per object count up to this on a blank frame (OpenVINO "
             "compiles a graph of about 45 MB per count), so that the first frames are not slow; 0: no warm-up",
             read_only=True,
@@ -248,8 +243,9 @@ class PoseNode(Node):
         self.declare_parameter("use_detections", False, ParameterDescriptor(
             description="take ROIs from the detections topic instead of the label head", read_only=True))
         self.declare_parameter("encode_early", True, ParameterDescriptor(
-            description="while inference is idle, start an image's dense stage as soon as it arrives, before "
-            "its camera_info and detections are paired with it", read_only=True))
+            description="start an image's dense stage as soon as it arrives, on a thread of its own: before its "
+            "camera_info and detections are paired with it, beside the previous frame's per-object stage "
+            "(not with eager torch on the CPU)", read_only=True))
         self.declare_parameter("use_depth", False, ParameterDescriptor(
             description="measure each translation in the depth topic (registered to the image: same size and "
             "stamp, 16UC1 mm or 32FC1 m) and refine the pose by ICP; a frame without usable depth keeps the RGB "
@@ -371,11 +367,8 @@ class PoseNode(Node):
             self.stats["rejected"] += 1
             self._warn("same stamp", f"image at {newest / 1e9:.3f} s skipped: a newer image has the same stamp")
         self._unpaired[newest] = (msg, rgb, received)
-        if self.encode_early:
-            with self._slot_lock:
-                if not self._busy and self._slot is None:
-                    self._early = rgb
-                    self._slot_lock.notify()
+        if self._encoder is not None:
+            self._encoder.offer(rgb)
         stale = [s for s, (_, _, at) in self._unpaired.items() if received - at > UNPAIRED_WAIT_S]
         while len(self._unpaired) - len(stale) > MAX_UNPAIRED:
             stale.append(next(s for s in self._unpaired if s not in stale))
@@ -428,7 +421,7 @@ class PoseNode(Node):
         """The inference loop; frames come only once __init__ is done and ``self.engine`` is set."""
         while True:
             with self._slot_lock:
-                while self._slot is None and self._early is None and not self._reset_requested and not self._stop:
+                while self._slot is None and not self._reset_requested and not self._stop:
                     self._slot_lock.wait(timeout=0.5)
                 if self._stop:
                     return
@@ -436,35 +429,14 @@ class PoseNode(Node):
                     self.engine.reset()
                     self._reset_requested = False
                     self._slot_lock.notify_all()  # the waiting ~/reset call
-                    if self._slot is None and self._early is None:
+                    if self._slot is None:
                         continue
                 pending, self._slot = self._slot, None
-                early, self._early = self._early, None  # a paired frame goes first; the offer lapses
-                self._busy = True
-            try:
-                if pending is not None:
-                    self._process(pending)
-                else:
-                    self._encode_early(early)
-            finally:
-                with self._slot_lock:
-                    self._busy = False
-
-    def _encode_early(self, rgb: np.ndarray) -> None:
-        """The dense stage of an image still waiting for its partners (a failure here is left to
-        the frame's own step, which reports it)."""
-        started = time.monotonic()
-        try:
-            encoded = self.engine.encode(rgb)
-        except Exception:
-            self._encoding = None
-            return
-        self._encoding = EarlyEncoding(encoded, started, time.monotonic())
+            self._process(pending)
 
     def _process(self, pending: PendingFrame) -> None:
-        early, self._encoding = self._encoding, None
-        if early is not None and early.encoded.rgb is not pending.frame.rgb:
-            early = None  # the dense stage of another image
+        # its dense stage, if the encoder ran it (waited for here, while queued, if it runs now)
+        early = self._encoder.take(pending.frame.rgb) if self._encoder is not None else None
         try:
             start = time.monotonic()
             pending.frame.camera_pose = self._camera_pose(pending.frame.stamp)
@@ -583,6 +555,8 @@ class PoseNode(Node):
             self._stop = True
             self._slot_lock.notify()
         self._worker.join(timeout=5.0)
+        if self._encoder is not None:
+            self._encoder.stop()
         super().destroy_node()
 
 
