@@ -100,7 +100,7 @@ def _median(values: list[float]) -> float:
 
 def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt", rate: float = 1.0,
                backend: str = "torch", precision: str = "float32", use_depth: bool = False,
-               fusion: str = "static") -> dict:
+               fusion: str = "static", threads: int | None = None) -> dict:
     """The node end to end on a bag played at its recorded rate (frames/s out, latency from image
     publication to the node's publication of the poses, and to their arrival one hop further; see
     ``bags.live.latency_summary``), against, in one run: the transport floor (the same bag into
@@ -109,7 +109,8 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     (an engine that waits between frames runs slower on this machine, and at a high rate a frame
     waits for the previous one, so the paced latency is the like-for-like one). The player reads
     the bag before playback, so that decompressing it takes no CPU from the node while it runs.
-    ``use_depth`` and ``fusion`` are the node's parameters (and the engine's settings) of that name."""
+    ``use_depth``, ``fusion`` and ``threads`` are the node's parameters (and the engine's settings) of
+    that name (``threads`` None: the node's default)."""
     import torch
 
     from bags.live import ECHO_NODE_MODULE, latency_summary, run_live
@@ -124,12 +125,13 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     inputs = [frame.engine_input(boxes) for frame in frames]
     due_s = [(frame.stamp_ns - frames[0].stamp_ns) / 1e9 / rate for frame in frames]
     engine = PoseEstimator.from_checkpoint(checkpoint, backend=backend, precision=precision,  # exports first
-                                           config=EngineConfig(use_depth=use_depth, fusion=fusion))
+                                           config=EngineConfig(use_depth=use_depth, fusion=fusion), threads=threads)
     _engine_pass(engine, inputs, None)  # warm-up: OpenVINO compiles its per-object-count graphs here
     engine.backend.wait_until_compiled()
     floor = latency_summary(run_live(bag, None, boxes=boxes, rate=rate, module=ECHO_NODE_MODULE, preload=True))
-    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, preload=True,
-                   parameters={"backend": backend, "precision": precision, "use_depth": use_depth, "fusion": fusion})
+    parameters = {"backend": backend, "precision": precision, "use_depth": use_depth, "fusion": fusion,
+                  "threads": threads or 0}
+    run = run_live(bag, checkpoint, boxes=boxes, rate=rate, preload=True, parameters=parameters)
     node = latency_summary(run)
     back_to_back, paced, stages = EnginePass(), EnginePass(), {}
     for _ in range(2):  # alternated, so that a slow spell of the machine touches both alike
@@ -142,7 +144,7 @@ def bench_node(bag: str | Path, checkpoint: str | Path | None, boxes: str = "gt"
     return {
         "machine": machine_info(),
         "bag": str(bag), "input": size, "backend": backend, "precision": precision, "boxes": boxes,
-        "use_depth": use_depth, "fusion": fusion,
+        "use_depth": use_depth, "fusion": fusion, "threads": threads,
         "frames": len(frames), "player": "preloaded",
         "input_rate_hz": round((len(frames) - 1) / due_s[-1], 2),
         "torch_threads": torch.get_num_threads(), "node": {k: round(v, 2) for k, v in node.items()},

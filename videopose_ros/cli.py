@@ -58,7 +58,7 @@ def _bench(args: argparse.Namespace) -> None:
 
         report = ({"node": bench_node(args.node, args.checkpoint, boxes=args.boxes, rate=args.rate,
                                       backend=args.backend, precision=args.precision, use_depth=args.depth,
-                                      fusion=args.fusion)} if args.node else
+                                      fusion=args.fusion, threads=args.threads)} if args.node else
                   {"convert": bench_convert(args.convert, repeats=args.repeats)})
         text = json.dumps(report, indent=2)
         print(text)
@@ -492,7 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=_positive, default=10, help="timed runs per case (default 10)")
     bench.add_argument("--warmup", type=int, default=3, help="untimed runs first (default 3)")
     bench.add_argument("--threads", type=_positive, default=None,
-                       help="inference threads (default: torch's; with --backends, the cores available)")
+                       help="inference threads (default: torch's; with --backends, the cores available; "
+                       "with --node, the node's threads parameter)")
     bench.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda (default cpu)")
     bench.add_argument("--json", action="store_true", help="print JSON instead of a table")
     bench.add_argument("--out", default=None, help="also write the JSON to this file")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import torch
+from scipy import ndimage
 
 from videopose_ros.inference.frames import DEFAULT_MIN_AREA
 
@@ -69,15 +70,15 @@ def label_proposals(
     logits = _as_logits(label_logits)
     labels = label_map(logits) if labels is None else labels
     areas = np.bincount(labels.ravel(), minlength=logits.shape[0])
+    rectangles = ndimage.find_objects(labels)  # each class's bounding rectangle, in one pass over the map
     found: list[Proposal] = []
     for class_id in np.flatnonzero(areas >= max(min_area, 1)):
         if class_id == 0:
             continue
-        mask = labels == class_id
-        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-        y0, x0 = int(rows[0]), int(cols[0])
+        rows, cols = rectangles[class_id - 1]
+        y0, x0 = rows.start, cols.start
         count, components, stats, _ = cv2.connectedComponentsWithStats(
-            mask[y0 : rows[-1] + 1, x0 : cols[-1] + 1].astype(np.uint8), connectivity=8
+            (labels[rows, cols] == class_id).astype(np.uint8), connectivity=8
         )
         mine: list[Proposal] = []
         for index in range(1, count):
