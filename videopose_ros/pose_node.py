@@ -250,7 +250,8 @@ class PoseNode(Node):
             description="measure each translation in the depth topic (registered to the image: same size and "
             "stamp, 16UC1 mm or 32FC1 m) and refine the pose by ICP; a frame without usable depth keeps the RGB "
             "estimate", read_only=True))
-        number("icp_max_ms", 8.0, 0.0, 1000.0, "use_depth: the longest ICP may refine one object (ms); 0: no bound")
+        number("icp_max_ms", 8.0, 0.0, 1000.0, "use_depth: how long ICP may refine each object (ms; a frame's "
+               "objects are refined together, for this times their number); 0: no bound")
         self.declare_parameter("fusion", "static", ParameterDescriptor(
             description="static: fuse each object's estimates in the world frame with the odometry (objects that "
             "stand still; a moved one restarts its track); none: each frame on its own. Without odometry nothing "

@@ -98,7 +98,8 @@ class DepthConfig:
     tie: float = 0.05  # fits this close (relative) to the best residual are ties: the network's rotation decides
     restarts: int = 24  # rotations spread over SO(3) that ICP also starts from: all of them for a new track,
     restarts_per_frame: int = 4  # then this many per frame in turn, beside the track's last refined rotation
-    # ICP time bound per object (None: none). A bound makes results depend on the machine's speed,
+    # ICP time bound per object (None: none; a frame's objects share one bound of this times their
+    # number, since they are refined together). A bound makes results depend on the machine's speed,
     # so offline tools leave it off and pose_node sets it (its icp_max_ms parameter)
     max_ms: float | None = None
     inlier_m: float = 0.01  # correspondences farther than this are dropped once ICP has settled
