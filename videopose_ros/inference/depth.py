@@ -10,7 +10,8 @@ the model onto the points, within a time bound per object. Nearest points come f
 over a box around the model (``ClosestPoints``, built once per class with ``scipy.spatial.cKDTree``):
 one array index per point instead of a tree search, which was most of the stage's time. The ICP
 steps of all of a frame's objects run together (``refine_objects``): one batched fit per step for
-every object and start, since the Python calls, not the arithmetic, were what remained.
+every object and start, as batched matrix products (1.45x over one object at a time on this
+project's AMX machine, `docs/results/amx_object/`).
 Every failure keeps the RGB estimate and says why, so a bad depth image never costs a pose.
 """
 
@@ -53,12 +54,9 @@ class ClosestPoints:
     def nearest(self, query: np.ndarray) -> np.ndarray:
         """The nearest model point's index for each row of ``query`` (n, 3)."""
         cell = np.floor((query - self.origin) / self.cell).astype(np.intp)
-        np.minimum(np.maximum(cell, 0, out=cell), self._last_cell, out=cell)  # ufuncs: np.clip costs more here
-        return self.index.ravel()[(cell[:, 0] * self.index.shape[1] + cell[:, 1]) * self.index.shape[2] + cell[:, 2]]
-
-    @property
-    def _last_cell(self) -> np.ndarray:
-        return np.array(self.index.shape) - 1
+        _, ny, nz = self.index.shape
+        np.minimum(np.maximum(cell, 0, out=cell), np.array(self.index.shape) - 1, out=cell)  # np.clip costs more
+        return self.index.ravel()[(cell[:, 0] * ny + cell[:, 1]) * nz + cell[:, 2]]
 
 
 @dataclass(frozen=True)

@@ -40,8 +40,9 @@ def _as_logits(label_logits: torch.Tensor | np.ndarray) -> np.ndarray:
 def label_map(label_logits: torch.Tensor | np.ndarray) -> np.ndarray:
     """The predicted segmentation (H, W) int64: the argmax over the classes of logits (C + 1, H, W),
     the first class on ties. One running maximum over the class planes: at 320x240 with 22
-    classes it takes a fraction of numpy's ``argmax(axis=0)`` (which walks the classes with a
-    stride of a plane) and of torch's ``max(dim=0)`` (``docs/results/amx_object/``)."""
+    classes 0.9 ms on the AMX Xeon of ``docs/results/amx_object/``, against 4.6 ms for numpy's
+    ``argmax(axis=0)`` (which walks the classes with a stride of a plane), and no torch thread
+    pool to share the cores with."""
     logits = _as_logits(label_logits)
     best = logits[0].copy()
     labels = np.zeros(best.shape, dtype=np.int64)
