@@ -287,6 +287,13 @@ def _nearest(models: list[ObjectModel], owner: np.ndarray, local: np.ndarray,
     return distance, matched
 
 
+def _match_schedule(models: list[ObjectModel], config: DepthConfig) -> tuple[np.ndarray, int]:
+    """Where ICP starts (screening and refining alike): each object's first match radius (its
+    size, halved each step down to ``inlier_m``) and the inliers a fit needs."""
+    radius = np.array([max(4.0 * m.half_extent, 2.0 * config.inlier_m) for m in models])
+    return radius, max(config.min_pixels // 2, 6)
+
+
 def _screen(starts: list[np.ndarray], t: list[np.ndarray], points: list[np.ndarray], models: list[ObjectModel],
             config: DepthConfig, iterations: int = 5) -> list[list[tuple[np.ndarray, np.ndarray, float, float]]]:
     """For each object o: ICP from every rotation of ``starts[o]`` (S, 3, 3) and ``t[o]``,
@@ -297,8 +304,7 @@ def _screen(starts: list[np.ndarray], t: list[np.ndarray], points: list[np.ndarr
     owner = np.concatenate([np.full(len(s), o) for o, s in enumerate(starts)])
     R = np.concatenate(starts)
     T = np.stack([t[o] for o in owner])
-    radius = np.array([max(4.0 * m.half_extent, 2.0 * config.inlier_m) for m in models])
-    enough = max(config.min_pixels // 2, 6)
+    radius, enough = _match_schedule(models, config)
     observed, own_real = P[owner], real[owner]
     for _ in range(iterations):
         local = (observed - T[:, None]) @ R  # R^T (p - t) per fit, point by point
@@ -361,9 +367,8 @@ def _icp(R: np.ndarray, t: np.ndarray, points: list[np.ndarray], models: list[Ob
     deadline = time.perf_counter() + bound
     P, real = _padded(points)
     R, t = R.copy(), t.copy()
-    radius = np.array([max(4.0 * m.half_extent, 2.0 * config.inlier_m) for m in models])
+    radius, enough = _match_schedule(models, config)
     rms = np.full(count, np.nan)
-    enough = max(config.min_pixels // 2, 6)
     active = np.arange(count)  # the objects still refining
     for _ in range(config.icp_iterations):
         observed, Ra, ta = P[active], R[active], t[active]

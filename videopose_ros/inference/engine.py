@@ -348,17 +348,17 @@ class PoseEstimator:
             return measured
         labels = self.last_labels if self.config.depth.label_mask else None
         height, width = depth.shape
+        names = [self.classes[int(class_id) - 1] for class_id in class_ids]
         tasks = []
-        for i, class_id in enumerate(class_ids):
+        for i, (class_id, name) in enumerate(zip(class_ids, names, strict=True)):
             mask = None
             if labels is not None:
                 mask = cv2.resize((labels == class_id).astype(np.uint8), (width, height),
                                   interpolation=cv2.INTER_NEAREST).astype(bool)
-            model = self._object_model(self.classes[int(class_id) - 1])
-            tasks.append(DepthTask(rotations[i], translations[i], image_boxes[i], model, mask, starts[i]))
+            tasks.append(DepthTask(rotations[i], translations[i], image_boxes[i], self._object_model(name), mask,
+                                   starts[i]))
         results = refine_objects(tasks, depth, frame.K, self.config.depth)
-        for i, (class_id, result) in enumerate(zip(class_ids, results, strict=True)):
-            name = self.classes[int(class_id) - 1]
+        for i, (name, result) in enumerate(zip(names, results, strict=True)):
             if result.measured:
                 rotations[i], translations[i] = result.rotation, result.translation
                 measured[i] = True
