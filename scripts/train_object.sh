@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... Y bash scripts/train_object.sh   # continuations of the shipped twins, one line each in
+#   STAGE=H ... Z bash scripts/train_object.sh   # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -17,8 +17,8 @@ source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
 case $STAGE in
-  A | B | D | H | M | N | O | P | Q | R | S | T | V | W | X | Y) ;;
-  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T, V, W, X, Y)" >&2; exit 2 ;;
+  A | B | D | H | M | N | O | P | Q | R | S | T | V | W | X | Y | Z) ;;
+  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T, V, W, X, Y, Z)" >&2; exit 2 ;;
 esac
 stage_in() { [[ " $* " == *" $STAGE "* ]]; }  # is this run one of the stages named?
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
@@ -31,30 +31,30 @@ stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequ
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if stage_in H M N O P Q R S T V W X Y; then
+if stage_in H M N O P Q R S T V W X Y Z; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-stage_in N O P Q R S T V W X Y && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if stage_in T V W X Y; then
+stage_in N O P Q R S T V W X Y Z && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if stage_in T V W X Y Z; then
   [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
   [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
   [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
 fi
-if stage_in V W X Y; then
+if stage_in V W X Y Z; then
   [ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
   [ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
   [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
     $data/train_more61 $data/train_hard71
 fi
-if stage_in W X Y; then
+if stage_in W X Y Z; then
   [ -d $data/train_more81 ] || videopose synth $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
   [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
   [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 fi
-if stage_in M N O P Q R S T V W X Y; then
+if stage_in M N O P Q R S T V W X Y Z; then
   # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -116,6 +116,9 @@ continuation() {
     X) out=tzX train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 loss.log_tz=0.5"; from mixW ;;
     # as W (the Tz term back at 0.2), from X's twins: what 1,000 more steps of the same give
     Y) out=mixY train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000"; from tzX ;;
+    # as Y, from Y's twins, with another schedule.seed: W, X and Y, all seed 0 on the same scenes,
+    # drew the same 8,000 clips (key frames, steps, augmentation); seed 1 draws new ones
+    Z) out=seedZ train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=1"; from mixY ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
