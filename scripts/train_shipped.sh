@@ -24,8 +24,9 @@
 #      bf16 autocast (that machine had AMX; M-T ran in float32) (docs/results/stage_v/);
 #   W  V's last checkpoints (float32) on 3,200 scenes (800 more: seeds 81 and 91), as V
 #      (docs/results/stage_w/);
-#   X  W's last checkpoints on W's scenes, as W with the Tz term weighted 0.5; stripped, both twins
-#      are the shipped ones (docs/results/stage_x/).
+#   X  W's last checkpoints on W's scenes, as W with the Tz term weighted 0.5 (docs/results/stage_x/);
+#   Y  X's last checkpoints on W's scenes, as W (the Tz term at 0.2); stripped, both twins are the
+#      shipped ones (docs/results/stage_y/).
 # The steps are where each run was stopped. A, D and T were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -33,7 +34,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
-O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000
+O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -71,7 +72,7 @@ hard="--occluders --motion-blur --exposure-changes --noise 4"
 [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
 [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X; do
+for stage in M N O P T V W X Y; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -89,6 +90,8 @@ for stage in M N O P T V W X; do
          extra="$anneal schedule.max_steps=$W_STEPS" ;;
       X) out=tzX init=$runs/mixW_$kind/last.pt train=$data/train_mix4 lr=5.0e-5 dropout=0 bf16=true
          extra="$anneal schedule.max_steps=$X_STEPS loss.log_tz=0.5" ;;
+      Y) out=mixY init=$runs/tzX_$kind/last.pt train=$data/train_mix4 lr=5.0e-5 dropout=0 bf16=true
+         extra="$anneal schedule.max_steps=$Y_STEPS" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -100,5 +103,5 @@ for stage in M N O P T V W X; do
     for kind in temporal single; do videopose strip $runs/mixT_$kind/last.pt $runs/mixT_$kind.pt --half; done
   fi
 done
-videopose strip $runs/tzX_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/tzX_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose strip $runs/mixY_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/mixY_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
