@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... Z bash scripts/train_object.sh   # continuations of the shipped twins, one line each in
+#   STAGE=H ... Z2 bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -16,46 +16,54 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
-case $STAGE in
-  A | B | D | H | M | N | O | P | Q | R | S | T | V | W | X | Y | Z) ;;
-  *) echo "train_object.sh: unknown STAGE=$STAGE (one of A, B, D, H, M, N, O, P, Q, R, S, T, V, W, X, Y, Z)" >&2; exit 2 ;;
-esac
-stage_in() { [[ " $* " == *" $STAGE "* ]]; }  # is this run one of the stages named?
+# Each stage and the newest training scenes it reads (each merged set holds the ones before it):
+# 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
+# 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4).
+declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5)
+if [ -z "${scenes[$STAGE]:-}" ]; then
+  echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
+  exit 2
+fi
+level=${scenes[$STAGE]}
+needs() { [ "$level" -ge "$1" ]; }  # does this stage read scenes of level $1 (or a set that holds them)?
+mkdir -p $runs
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
-# data: training scenes (seed 11; not needed by STAGE=H), validation for choosing (seed 12), held-out tests (seeds 13, 14)
-stage_in H M || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+# data: training scenes (seed 11; not needed by the stages on the harder scenes alone), validation for
+# choosing (seed 12), held-out tests (seeds 13, 14)
+[ "$level" = 1 ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
 [ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
 [ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if stage_in H M N O P Q R S T V W X Y Z; then
+if needs 1; then
   [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
   [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
-stage_in N O P Q R S T V W X Y Z && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
-if stage_in T V W X Y Z; then
+needs 2 && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
+if needs 3; then
   [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
   [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
   [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
 fi
-if stage_in V W X Y Z; then
+if needs 4; then
   [ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
   [ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
   [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
     $data/train_more61 $data/train_hard71
 fi
-if stage_in W X Y Z; then
+if needs 5; then
   [ -d $data/train_more81 ] || videopose synth $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
   [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
   [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 fi
-if stage_in M N O P Q R S T V W X Y Z; then
-  # STAGE=M was chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
+if needs 1 && [ "$STAGE" != H ]; then
+  # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
   [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
 fi
@@ -76,7 +84,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-W) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-Z2) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -119,6 +127,8 @@ continuation() {
     # as Y, from Y's twins, with another schedule.seed: W, X and Y, all seed 0 on the same scenes,
     # drew the same 8,000 clips (key frames, steps, augmentation); seed 1 draws new ones
     Z) out=seedZ train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=1"; from mixY ;;
+    # as Z, from Z's twins, with schedule.seed 2: 8,000 clips more that no stage drew
+    Z2) out=seedZ2 train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=2"; from seedZ ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
