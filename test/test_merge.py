@@ -33,7 +33,7 @@ def test_merged_sets_are_the_sources_sets_renumbered(synthetic_root: Path, secon
     counts = merge_datasets(out, [synthetic_root, second_root])
     first_sequences = list_sequences(synthetic_root)
     assert list_sequences(out) == [f"{i:04d}" for i in range(len(first_sequences) + 3)]
-    for name in ("train", "val", "keyframe"):
+    for name in ("train", "val", "keyframe", "all"):
         shifted = [f"{int(s) + len(first_sequences):04d}/{i}" for s, i in
                    (f.split("/") for f in read_image_set(second_root, name))]
         expected = read_image_set(synthetic_root, name) + shifted

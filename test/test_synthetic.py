@@ -35,6 +35,8 @@ def test_layout_is_ycb_videos(synthetic_root: Path) -> None:
     keyframes = ycb.read_image_set(synthetic_root, "keyframe")
     assert {f.split("/")[0] for f in train} == {"0000"} and {f.split("/")[0] for f in val} == {"0001"}
     assert set(keyframes) <= set(val) and keyframes == ["0001/000005"]
+    every_frame = [f for s in ycb.list_sequences(synthetic_root) for f in ycb.list_frames(synthetic_root, s)]
+    assert ycb.read_image_set(synthetic_root, "all") == every_frame
 
 
 def test_meta_fields_match_ycb_video(synthetic_root: Path) -> None:

@@ -402,7 +402,8 @@ def _save_mat(path: Path, fields: dict[str, np.ndarray]) -> None:
 
 
 def write_static_files(root: Path, config: SynthConfig, sequence_names: list[str]) -> None:
-    """classes.txt, models/<name>/points.xyz and image_sets/{train,val,keyframe}.txt."""
+    """classes.txt, models/<name>/points.xyz and image_sets/{train,val,keyframe,all}.txt (``all``:
+    every frame, so that a held-out set is scored whole with ``videopose eval --split all``)."""
     (root / "classes.txt").write_text("".join(f"{name}\n" for name in YCB_CLASSES))
     for i, name in enumerate(YCB_CLASSES):
         folder = root / "models" / name
@@ -417,6 +418,7 @@ def write_static_files(root: Path, config: SynthConfig, sequence_names: list[str
         "train": [i for s in train_seqs for i in ids[s]],
         "val": [i for s in val_seqs for i in ids[s]],
         "keyframe": [i for s in val_seqs for i in ids[s][config.keyframe_step - 1 :: config.keyframe_step]],
+        "all": [i for s in sequence_names for i in ids[s]],
     }
     (root / "image_sets").mkdir(parents=True, exist_ok=True)
     for name, lines in sets.items():
