@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... Z2 bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... Z3 bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -20,7 +20,7 @@ STAGE="${STAGE:-A}"
 # 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
 # 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4).
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -84,7 +84,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-Z2) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-Z3) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -129,6 +129,8 @@ continuation() {
     Z) out=seedZ train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=1"; from mixY ;;
     # as Z, from Z's twins, with schedule.seed 2: 8,000 clips more that no stage drew
     Z2) out=seedZ2 train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=2"; from seedZ ;;
+    # as Z2, from Z2's twins, with schedule.seed 3
+    Z3) out=seedZ3 train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=3"; from seedZ2 ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind

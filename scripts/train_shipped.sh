@@ -26,11 +26,11 @@
 #      (docs/results/stage_w/);
 #   X  W's last checkpoints on W's scenes, as W with the Tz term weighted 0.5 (docs/results/stage_x/);
 #   Y  X's last checkpoints on W's scenes, as W (the Tz term at 0.2) (docs/results/stage_y/);
-#   Z  the temporal twin only: Y's weights stripped to float16 (the shipped stage-Y file: a new machine
-#      had lost Y's runs) on W's scenes, as Y with schedule.seed 1 (new clips: W, X and Y all drew seed
-#      0's), in float32 (that machine, an AMD EPYC, has no bf16 hardware); stripped, it is the shipped
-#      temporal model; the shipped single-frame twin is Y's (its stage-Z run did not pass its rule,
-#      docs/results/stage_z/).
+#   Z  Y's weights stripped to float16 (the shipped stage-Y files: a new machine had lost Y's runs) on
+#      W's scenes, as Y with schedule.seed 1 (new clips: W, X and Y all drew seed 0's), in float32
+#      (that machine, an AMD EPYC, has no bf16 hardware) (docs/results/stage_z/);
+#   Z2 Z's last checkpoints (float32) on W's scenes, as Z with schedule.seed 2; stripped, they are the
+#      shipped twins (docs/results/stage_z2/).
 # The steps are where each run was stopped. A, D and T were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -39,7 +39,7 @@ source scripts/bootstrap.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
-Z_STEPS=1000
+Z_STEPS=1000 Z2_STEPS=1000
 data=out/data runs=out/runs
 [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 [ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -77,9 +77,8 @@ hard="--occluders --motion-blur --exposure-changes --noise 4"
 [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
 [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z; do
-  kinds="temporal single"; [ $stage = Z ] && kinds=temporal
-  for kind in $kinds; do
+for stage in M N O P T V W X Y Z Z2; do
+  for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
     case $stage in
@@ -100,6 +99,8 @@ for stage in M N O P T V W X Y Z; do
          extra="$anneal schedule.max_steps=$Y_STEPS" ;;
       Z) out=seedZ init=$runs/mixY_$kind.pt train=$data/train_mix4 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$Z_STEPS schedule.seed=1" ;;
+      Z2) out=seedZ2 init=$runs/seedZ_$kind/last.pt train=$data/train_mix4 lr=5.0e-5 dropout=0
+         extra="$anneal schedule.max_steps=$Z2_STEPS schedule.seed=2" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -111,5 +112,5 @@ for stage in M N O P T V W X Y Z; do
     for kind in temporal single; do videopose strip $runs/mix${stage}_$kind/last.pt $runs/mix${stage}_$kind.pt --half; done
   fi
 done
-videopose strip $runs/seedZ_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/mixY_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose strip $runs/seedZ2_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/seedZ2_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
