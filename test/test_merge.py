@@ -1,4 +1,4 @@
-"""``videopose merge``: datasets joined by links, every frame and image set kept, renumbered."""
+"""``videopose merge``: datasets joined by links, every frame kept, the image sets every source has renumbered."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from videopose_ros.data.merge import merge_datasets
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
 from videopose_ros.data.ycb_video import (
     DatasetError,
+    list_frames,
     list_sequences,
     load_frame,
     read_image_set,
@@ -30,7 +31,7 @@ def second_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_merged_sets_are_the_sources_sets_renumbered(synthetic_root: Path, second_root: Path, tmp_path: Path) -> None:
     out = tmp_path / "mixed"
-    counts = merge_datasets(out, [synthetic_root, second_root])
+    counts = merge_datasets(out, [synthetic_root, second_root]).counts
     first_sequences = list_sequences(synthetic_root)
     assert list_sequences(out) == [f"{i:04d}" for i in range(len(first_sequences) + 3)]
     for name in ("train", "val", "keyframe", "all"):
@@ -39,6 +40,36 @@ def test_merged_sets_are_the_sources_sets_renumbered(synthetic_root: Path, secon
         expected = read_image_set(synthetic_root, name) + shifted
         assert read_image_set(out, name) == expected
         assert counts[name] == len(expected)
+
+
+def _copy_without(root: Path, tmp_path: Path, set_name: str) -> Path:
+    """A copy of ``root`` (frames linked) without ``image_sets/<set_name>.txt``, as sets written before
+    ``synth`` wrote that set are."""
+    copy = tmp_path / f"{root.name}_without_{set_name}"
+    shutil.copytree(root, copy, symlinks=True)
+    (copy / "image_sets" / f"{set_name}.txt").unlink()
+    return copy
+
+
+def test_every_frame_set_covers_a_source_without_one(synthetic_root: Path, second_root: Path,
+                                                     tmp_path: Path) -> None:
+    older = _copy_without(synthetic_root, tmp_path, "all")
+    merged = merge_datasets(tmp_path / "mixed", [older, second_root])
+    on_disk = [f for s in list_sequences(tmp_path / "mixed") for f in list_frames(tmp_path / "mixed", s)]
+    assert read_image_set(tmp_path / "mixed", "all") == on_disk
+    assert merged.counts["all"] == len(on_disk) == (len(read_image_set(synthetic_root, "all"))
+                                                     + len(read_image_set(second_root, "all")))
+    assert merged.left_out == []
+
+
+def test_a_set_that_one_source_lacks_is_left_out_and_named(synthetic_root: Path, second_root: Path, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    without_val = _copy_without(second_root, tmp_path, "val")
+    merged = merge_datasets(tmp_path / "mixed", [synthetic_root, without_val])
+    assert merged.left_out == ["val"] and "val" not in merged.counts
+    assert not (tmp_path / "mixed" / "image_sets" / "val.txt").exists()
+    main(["merge", str(tmp_path / "mixed2"), str(synthetic_root), str(without_val)])
+    assert "left out image sets that not every source has: val" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("source_index", [0, 1])

@@ -31,8 +31,10 @@ def _synth(args: argparse.Namespace) -> None:
 def _merge(args: argparse.Namespace) -> None:
     from videopose_ros.data.merge import merge_datasets
 
-    counts = merge_datasets(args.out, args.sources)
-    print(f"wrote {args.out}: " + ", ".join(f"{name} {n} frames" for name, n in counts.items()))
+    merged = merge_datasets(args.out, args.sources)
+    print(f"wrote {args.out}: " + ", ".join(f"{name} {n} frames" for name, n in merged.counts.items()))
+    if merged.left_out:
+        print(f"left out image sets that not every source has: {', '.join(merged.left_out)}")
 
 
 def _preview(args: argparse.Namespace) -> None:

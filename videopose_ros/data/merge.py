@@ -3,7 +3,9 @@
 Used to train on scenes of several kinds at once (``videopose merge``), e.g. the default synthetic
 scenes with the harder ones (occluders, blur, exposure, noise). The sequences are renumbered in the
 order of the sources and linked, not copied; ``image_sets/<name>.txt`` lists, renumbered, the frames
-of every source's set of that name. The sources must share their classes and their objects, since a
+of every source's set of that name. A set that some sources lack is left out rather than written
+part-filled, except ``all`` (every frame), which the merged dataset always has, listed from the
+frames on disk where a source has no ``all.txt``. The sources must share their classes and their objects, since a
 class id and its points mean one object in a training run: the model points may be other samples of
 the same surface (synthetic datasets of other seeds), so their bounding boxes must agree within
 ``EXTENT_TOLERANCE_M``; the merged dataset links the first source's models.
@@ -12,12 +14,14 @@ the same surface (synthetic datasets of other seeds), so their bounding boxes mu
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from videopose_ros.data.ycb_video import (
     DatasetError,
+    list_frames,
     list_sequences,
     load_classes,
     load_model_points,
@@ -25,11 +29,20 @@ from videopose_ros.data.ycb_video import (
 )
 
 EXTENT_TOLERANCE_M = 0.002  # bounding-box corners of one class's model points in two sources
+EVERY_FRAME_SET = "all"
 
 
-def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]:
-    """Write the merged dataset at ``out`` (which must not exist yet) and return, per image set,
-    the number of frames it lists. Raises ``DatasetError`` naming the source that does not fit."""
+@dataclass(frozen=True)
+class MergedSets:
+    """What a merge wrote: frames per image set, and the sets left out (not in every source)."""
+
+    counts: dict[str, int]
+    left_out: list[str]
+
+
+def merge_datasets(out: str | Path, sources: list[str | Path]) -> MergedSets:
+    """Write the merged dataset at ``out`` (which must not exist yet) and say which image sets it
+    wrote, with their frame counts. Raises ``DatasetError`` naming the source that does not fit."""
     out = Path(out)
     roots = [Path(s).resolve() for s in sources]
     if len(roots) < 2:
@@ -47,7 +60,9 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]
             if gap > EXTENT_TOLERANCE_M:
                 raise DatasetError(f"{root / 'models' / name / 'points.xyz'}: another object than in {roots[0]} "
                                    f"(bounding boxes {gap * 1000:.1f} mm apart)")
-    set_names = sorted({p.stem for root in roots for p in (root / "image_sets").glob("*.txt")})
+    per_source = [{p.stem for p in (root / "image_sets").glob("*.txt")} for root in roots]
+    set_names = sorted(set.intersection(*per_source) | {EVERY_FRAME_SET})
+    left_out = sorted(set.union(*per_source) - set(set_names))
     renamed: list[dict[str, str]] = []
     number = 0
     for root in roots:
@@ -66,17 +81,20 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> dict[str, int]
             os.symlink(root / "data" / old, out / "data" / new, target_is_directory=True)
     for set_name, lines in sets.items():
         (out / "image_sets" / f"{set_name}.txt").write_text("".join(f"{line}\n" for line in lines))
-    return {set_name: len(lines) for set_name, lines in sets.items()}
+    return MergedSets({set_name: len(lines) for set_name, lines in sets.items()}, left_out)
 
 
 def _renumbered_set(roots: list[Path], renamed: list[dict[str, str]], set_name: str) -> list[str]:
-    """The frame ids of every source's ``image_sets/<set_name>.txt``, with the merged sequence names."""
+    """The frame ids of every source's ``image_sets/<set_name>.txt`` (for ``all`` without one: its
+    frames on disk), with the merged sequence names."""
     lines = []
     for root, names in zip(roots, renamed, strict=True):
         path = root / "image_sets" / f"{set_name}.txt"
-        if not path.is_file():
-            continue
-        for frame_id in read_image_set(root, set_name):
+        if path.is_file():
+            frame_ids = read_image_set(root, set_name)
+        else:  # only ``all`` reaches here without a file: the other sets are in every source
+            frame_ids = [f for sequence in names for f in list_frames(root, sequence)]
+        for frame_id in frame_ids:
             sequence, index = frame_id.split("/")
             if sequence not in names:
                 raise DatasetError(f"{path}: {frame_id} is not on disk")
