@@ -21,7 +21,7 @@ import numpy as np
 
 from videopose_ros.data.ycb_video import (
     DatasetError,
-    list_frames,
+    every_frame,
     list_sequences,
     load_classes,
     load_model_points,
@@ -90,10 +90,8 @@ def _renumbered_set(roots: list[Path], renamed: list[dict[str, str]], set_name: 
     lines = []
     for root, names in zip(roots, renamed, strict=True):
         path = root / "image_sets" / f"{set_name}.txt"
-        if path.is_file():
-            frame_ids = read_image_set(root, set_name)
-        else:  # only ``all`` reaches here without a file: the other sets are in every source
-            frame_ids = [f for sequence in names for f in list_frames(root, sequence)]
+        # only ``all`` can lack its file here: the other sets written are in every source
+        frame_ids = read_image_set(root, set_name) if path.is_file() else every_frame(root)
         for frame_id in frame_ids:
             sequence, index = frame_id.split("/")
             if sequence not in names:

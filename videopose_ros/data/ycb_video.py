@@ -103,11 +103,15 @@ def list_frames(root: str | Path, sequence: str) -> list[str]:
     return sorted(f"{sequence}/{p.name.split('-')[0]}" for p in folder.glob("*-meta.mat"))
 
 
+def every_frame(root: str | Path) -> list[str]:
+    """Frame ids of every sequence on disk, in order (what an ``all`` image set lists)."""
+    return [f for s in list_sequences(root) for f in list_frames(root, s)]
+
+
 def write_every_frame_set(root: str | Path, name: str = "all") -> str:
     """Write ``image_sets/<name>.txt`` listing every frame of every sequence (to score a held-out
     set whole) and return ``name``, the split to pass on."""
-    frames = [f for s in list_sequences(root) for f in list_frames(root, s)]
-    (Path(root) / "image_sets" / f"{name}.txt").write_text("".join(f + "\n" for f in frames))
+    (Path(root) / "image_sets" / f"{name}.txt").write_text("".join(f + "\n" for f in every_frame(root)))
     return name
 
 
