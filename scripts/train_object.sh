@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... AA bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... AB bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -19,9 +19,9 @@ STAGE="${STAGE:-A}"
 # Each stage and the newest training scenes it reads (each merged set holds the ones before it):
 # 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
 # 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4),
-# 6 + seeds 101 and 111 (train_mix5).
+# 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6).
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -68,6 +68,11 @@ if needs 6; then
   [ -d $data/train_hard111 ] || videopose synth $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
   [ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
 fi
+if needs 7; then
+  [ -d $data/train_more121 ] || videopose synth $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
+  [ -d $data/train_hard131 ] || videopose synth $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
+  [ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
+fi
 if needs 1 && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
@@ -90,7 +95,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-AA) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-AB) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -139,6 +144,8 @@ continuation() {
     Z3) out=seedZ3 train=$data/train_mix4 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=3"; from seedZ2 ;;
     # as Z3, from Z3's twins, on 800 scenes more (seeds 101 and 111: 4,000 in all), schedule.seed 4
     AA) out=sceneAA train=$data/train_mix5 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=4"; from seedZ3 ;;
+    # as AA, from AA's twins, on 800 scenes more (seeds 121 and 131: 4,800 in all), schedule.seed 5
+    AB) out=sceneAB train=$data/train_mix6 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=5"; from sceneAA ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
