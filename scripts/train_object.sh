@@ -28,55 +28,63 @@ if [ -z "${scenes[$STAGE]:-}" ]; then
 fi
 level=${scenes[$STAGE]}
 needs() { [ "$level" -ge "$1" ]; }  # does this stage read scenes of level $1 (or a set that holds them)?
+# synth_once DIR ARGS...: generate DIR unless it is there, through DIR.partial, so that a run stopped
+# mid-generation (a session's end) leaves no half-written set that a later run would take as complete
+synth_once() {
+  [ -d "$1" ] && return 0
+  rm -rf "$1.partial"
+  videopose synth "$1.partial" "${@:2}"
+  mv "$1.partial" "$1"
+}
 mkdir -p $runs
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
 # data: training scenes (seed 11; not needed by the stages on the harder scenes alone), validation for
 # choosing (seed 12), held-out tests (seeds 13, 14)
-[ "$level" = 1 ] || [ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
-[ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
-[ -d $data/test13 ] || videopose synth $data/test13 --sequences 6 --frames 60 --seed 13
-[ -d $data/test14 ] || videopose synth $data/test14 --sequences 6 --frames 60 --seed 14
+[ "$level" = 1 ] || synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
+synth_once $data/test13 --sequences 6 --frames 60 --seed 13
+synth_once $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
 if needs 1; then
-  [ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
-  [ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
-  [ -d $data/test_hard33 ] || videopose synth $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
-  [ -d $data/test_hard34 ] || videopose synth $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
+  synth_once $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
+  synth_once $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
+  synth_once $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
+  synth_once $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
 fi
 needs 2 && { [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard; }
 if needs 3; then
-  [ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
-  [ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
+  synth_once $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
+  synth_once $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
   [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
 fi
 if needs 4; then
-  [ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
-  [ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
+  synth_once $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
+  synth_once $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
   [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
     $data/train_more61 $data/train_hard71
 fi
 if needs 5; then
-  [ -d $data/train_more81 ] || videopose synth $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
-  [ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
+  synth_once $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
+  synth_once $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
   [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
 fi
 if needs 6; then
-  [ -d $data/train_more101 ] || videopose synth $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
-  [ -d $data/train_hard111 ] || videopose synth $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
+  synth_once $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
+  synth_once $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
   [ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
 fi
 if needs 7; then
-  [ -d $data/train_more121 ] || videopose synth $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
-  [ -d $data/train_hard131 ] || videopose synth $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
+  synth_once $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
+  synth_once $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
   [ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
 fi
 if needs 1 && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
-  [ -d $data/val15 ] || videopose synth $data/val15 --sequences 8 --frames 60 --seed 15
-  [ -d $data/val35 ] || videopose synth $data/val35 --sequences 8 --frames 60 --seed 35 $hard
+  synth_once $data/val15 --sequences 8 --frames 60 --seed 15
+  synth_once $data/val35 --sequences 8 --frames 60 --seed 35 $hard
 fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
