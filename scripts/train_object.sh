@@ -14,6 +14,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
+source scripts/synth_once.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
 # Each stage and the newest training scenes it reads (each merged set holds the ones before it):
@@ -28,14 +29,6 @@ if [ -z "${scenes[$STAGE]:-}" ]; then
 fi
 level=${scenes[$STAGE]}
 needs() { [ "$level" -ge "$1" ]; }  # does this stage read scenes of level $1 (or a set that holds them)?
-# synth_once DIR ARGS...: generate DIR unless it is there, through DIR.partial, so that a run stopped
-# mid-generation (a session's end) leaves no half-written set that a later run would take as complete
-synth_once() {
-  [ -d "$1" ] && return 0
-  rm -rf "$1.partial"
-  videopose synth "$1.partial" "${@:2}"
-  mv "$1.partial" "$1"
-}
 mkdir -p $runs
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.

@@ -38,13 +38,14 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
+source scripts/synth_once.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
 Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000
 data=out/data runs=out/runs
-[ -d $data/train_obj ] || videopose synth $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
-[ -d $data/val_obj ] || videopose synth $data/val_obj --sequences 4 --frames 60 --seed 12
+synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
 for kind in temporal single; do
   temporal=rnn steps=$A_TEMPORAL; [ $kind = single ] && temporal=none steps=$A_SINGLE
   videopose train --config config/train_cpu_object.yaml --out $runs/objA_$kind --quiet model.temporal=$temporal \
@@ -65,21 +66,21 @@ done
 videopose strip $runs/graft_temporal/last.pt $runs/graft_temporal.pt --half
 videopose strip $runs/graft_single/last.pt $runs/graft_single.pt --half
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-[ -d $data/train_hard ] || videopose synth $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
-[ -d $data/val_hard ] || videopose synth $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
+synth_once $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
+synth_once $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
 [ -d $data/train_mix ] || videopose merge $data/train_mix $data/train_obj $data/train_hard
-[ -d $data/train_more ] || videopose synth $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
-[ -d $data/train_hard_more ] || videopose synth $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
+synth_once $data/train_more --sequences 400 --frames 30 --seed 41 --width 320 --height 240
+synth_once $data/train_hard_more --sequences 400 --frames 30 --seed 51 --width 320 --height 240 $hard
 [ -d $data/train_mix2 ] || videopose merge $data/train_mix2 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more
-[ -d $data/train_more61 ] || videopose synth $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
-[ -d $data/train_hard71 ] || videopose synth $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
+synth_once $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 --height 240
+synth_once $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
 [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
   $data/train_more61 $data/train_hard71
-[ -d $data/train_more81 ] || videopose synth $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
-[ -d $data/train_hard91 ] || videopose synth $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
+synth_once $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
+synth_once $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
 [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
-[ -d $data/train_more101 ] || videopose synth $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
-[ -d $data/train_hard111 ] || videopose synth $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
+synth_once $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
+synth_once $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
 [ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
 for stage in M N O P T V W X Y Z Z2 Z3 AA; do
