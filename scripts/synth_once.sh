@@ -1,9 +1,6 @@
-# Sourced by the training scripts. synth_once DIR ARGS...: generate DIR with `videopose synth DIR
-# ARGS...` unless it is there, through DIR.partial, so that a run stopped mid-generation (a
-# session's end) leaves no half-written set that a later run would take as complete.
+# Sourced by the training scripts. synth_once DIR ARGS...: `videopose synth DIR ARGS...` unless DIR
+# is there. synth writes through DIR.partial and moves it to DIR when done, so a DIR that exists is
+# whole even where a session ended in the middle of a generation (the next run generates it again).
 synth_once() {
-  [ -d "$1" ] && return 0
-  rm -rf "$1.partial"
-  videopose synth "$1.partial" "${@:2}"
-  mv "$1.partial" "$1"
+  [ -d "$1" ] || videopose synth "$1" "${@:2}"
 }

@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... AB bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... AC bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -20,9 +20,10 @@ STAGE="${STAGE:-A}"
 # Each stage and the newest training scenes it reads (each merged set holds the ones before it):
 # 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
 # 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4),
-# 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6).
+# 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6), 8 + seeds 141 and 151
+# (train_mix7).
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -74,6 +75,11 @@ if needs 7; then
   synth_once $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
   [ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
 fi
+if needs 8; then
+  synth_once $data/train_more141 --sequences 400 --frames 30 --seed 141 --width 320 --height 240
+  synth_once $data/train_hard151 --sequences 400 --frames 30 --seed 151 --width 320 --height 240 $hard
+  [ -d $data/train_mix7 ] || videopose merge $data/train_mix7 $data/train_mix6 $data/train_more141 $data/train_hard151
+fi
 if needs 1 && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   synth_once $data/val15 --sequences 8 --frames 60 --seed 15
@@ -96,7 +102,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-AB) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-AC) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -147,6 +153,8 @@ continuation() {
     AA) out=sceneAA train=$data/train_mix5 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=4"; from seedZ3 ;;
     # as AA, from AA's twins, on 800 scenes more (seeds 121 and 131: 4,800 in all), schedule.seed 5
     AB) out=sceneAB train=$data/train_mix6 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=5"; from sceneAA ;;
+    # as AB, from AB's twins, on 800 scenes more (seeds 141 and 151: 5,600 in all), schedule.seed 6
+    AC) out=sceneAC train=$data/train_mix7 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=6"; from sceneAB ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind

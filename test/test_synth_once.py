@@ -1,5 +1,5 @@
-"""scripts/synth_once.sh: the training scripts' guard that a stopped generation is never taken as a
-complete scene set (a session can end in the middle of `videopose synth`)."""
+"""scripts/synth_once.sh: the training scripts generate each scene set once and keep what is there
+(that a stopped `videopose synth` leaves no set is test_synthetic's)."""
 
 import os
 import stat
@@ -8,12 +8,12 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-# A stand-in for `videopose synth OUT ARGS...`: records its arguments, writes one file into OUT and
-# exits with $STUB_RC, as a generation that was stopped (non-zero) or finished (zero).
+# A stand-in for `videopose synth OUT ARGS...`: records its arguments and exits with $STUB_RC, having
+# written one file into OUT where it succeeds (as synth, which leaves no OUT where it fails).
 STUB = """#!/usr/bin/env bash
 echo "$@" >> "$STUB_CALLS"
+[ "${STUB_RC:-0}" = 0 ] || exit "$STUB_RC"
 mkdir -p "$2" && echo frame > "$2/000001-color.png"
-exit "${STUB_RC:-0}"
 """
 
 
@@ -34,20 +34,15 @@ def _calls(tmp_path: Path) -> list[str]:
     return path.read_text().splitlines() if path.exists() else []
 
 
-def test_a_stopped_generation_leaves_no_set_and_the_next_run_regenerates(tmp_path: Path) -> None:
+def test_an_absent_set_is_generated_with_the_arguments_and_a_failure_stops_the_script(tmp_path: Path) -> None:
     target = tmp_path / "data" / "train_more"
     target.parent.mkdir()
-    stopped = _run(tmp_path, target, rc=1)
-    assert stopped.returncode != 0
-    assert not target.exists()
-    assert (target.parent / "train_more.partial" / "000001-color.png").exists()
-
-    finished = _run(tmp_path, target, rc=0)
-    assert finished.returncode == 0, finished.stderr
+    failed = _run(tmp_path, target, rc=1)
+    assert failed.returncode != 0 and not target.exists()
+    done = _run(tmp_path, target, rc=0)
+    assert done.returncode == 0, done.stderr
     assert (target / "000001-color.png").read_text() == "frame\n"
-    assert not (target.parent / "train_more.partial").exists()
-    partial = f"{target}.partial"
-    assert _calls(tmp_path) == [f"synth {partial} --seed 7 --frames 3"] * 2
+    assert _calls(tmp_path) == [f"synth {target} --seed 7 --frames 3"] * 2
 
 
 def test_an_existing_set_is_kept_and_not_generated_again(tmp_path: Path) -> None:

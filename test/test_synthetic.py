@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from videopose_ros.data import synthetic
 from videopose_ros.data import ycb_video as ycb
 from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES
 from videopose_ros.data.synthetic import SynthConfig, SyntheticSequence, generate_dataset, scaled_intrinsics
@@ -142,6 +143,45 @@ def test_deterministic_for_a_seed_and_across_worker_counts(tmp_path: Path) -> No
                      progress=False, workers=1)
     assert _digest(tmp_path / "a") == _digest(tmp_path / "b")
     assert _digest(tmp_path / "a") != _digest(tmp_path / "c")
+
+
+def test_a_stopped_generation_leaves_no_dataset_and_the_next_one_is_whole(tmp_path: Path,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    config = SynthConfig(sequences=2, frames=10, seed=5, width=160, height=120)  # 4 chunks of up to 8 frames
+    render, rendered = synthetic._render_chunk, []
+
+    def stopped_after_two_chunks(task: tuple) -> synthetic._ChunkStats:
+        if len(rendered) == 2:
+            raise KeyboardInterrupt
+        rendered.append(task)
+        return render(task)
+
+    monkeypatch.setattr(synthetic, "_render_chunk", stopped_after_two_chunks)
+    with pytest.raises(KeyboardInterrupt):
+        generate_dataset(tmp_path / "set", config, progress=False, workers=1)
+    assert not (tmp_path / "set").exists()
+    assert len(_frames(tmp_path / "set.partial")) == 10  # its first two chunks: sequence 0000, 8 + 2 frames
+
+    monkeypatch.setattr(synthetic, "_render_chunk", render)
+    generate_dataset(tmp_path / "set", config, progress=False, workers=1)
+    generate_dataset(tmp_path / "direct", config, progress=False, workers=1)
+    assert not (tmp_path / "set.partial").exists()
+    assert _digest(tmp_path / "set") == _digest(tmp_path / "direct")
+    assert len(ycb.read_image_set(tmp_path / "set", "all")) == len(_frames(tmp_path / "set")) == 20
+
+
+def test_cli_synth_refuses_a_folder_that_holds_something(tmp_path: Path) -> None:
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "mine.txt").write_text("keep")
+    out = subprocess.run(
+        [sys.executable, "-m", "videopose_ros.cli", "synth", str(tmp_path / "d"), "--sequences", "1", "--frames", "2",
+         "--width", "160", "--height", "120", "--quiet"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode != 0
+    assert len(out.stderr.strip().splitlines()) == 1 and "already exists and is not empty" in out.stderr
+    assert [p.name for p in (tmp_path / "d").iterdir()] == ["mine.txt"]
+    assert not (tmp_path / "d.partial").exists()
 
 
 def test_camera_moves_smoothly_with_a_faster_burst() -> None:

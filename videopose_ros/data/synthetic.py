@@ -19,6 +19,7 @@ import dataclasses
 import io
 import multiprocessing
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ from tqdm import tqdm
 
 from videopose_ros.data.render import Lighting, Renderer, SceneObject, TableTexture
 from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES, Appearance, ClassShape, Primitive
+from videopose_ros.data.ycb_video import DatasetError
 from videopose_ros.geometry import (
     compose,
     look_at,
@@ -497,17 +499,27 @@ def generate_dataset(
     root: str | Path, config: SynthConfig, progress: bool = True, workers: int | None = None
 ) -> SynthSummary:
     """Render and write ``config.sequences`` sequences of ``config.frames`` frames under ``root``,
-    spreading chunks of frames over ``workers`` processes (default: one per core)."""
+    spreading chunks of frames over ``workers`` processes (default: one per core).
+
+    ``root`` must be new or an empty folder. The dataset is written beside it, at
+    ``<root>.partial``, and moved to ``root`` when every frame is on disk, so that a generation
+    stopped midway (Ctrl-C, a session's end) never leaves a set that reads as complete; the next
+    call starts ``<root>.partial`` afresh."""
     if config.sequences < 1 or config.frames < 1:
         raise ValueError(f"need at least one sequence and one frame, got {config.sequences} x {config.frames}")
     root = Path(root)
+    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        raise DatasetError(f"{root}: already exists and is not empty; synth writes a new dataset "
+                           "(remove it or name another folder)")
+    partial = root.resolve().with_name(root.resolve().name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
     names = [f"{s:04d}" for s in range(config.sequences)]
     for name in names:
-        (root / "data" / name).mkdir(parents=True, exist_ok=True)
-    write_static_files(root, config, names)
+        (partial / "data" / name).mkdir(parents=True)
+    write_static_files(partial, config, names)
     chunk = 8
     tasks = [
-        (root, config, s, range(f, min(f + chunk, config.frames)))
+        (partial, config, s, range(f, min(f + chunk, config.frames)))
         for s in range(config.sequences)
         for f in range(0, config.frames, chunk)
     ]
@@ -532,6 +544,7 @@ def generate_dataset(
             if pool is not None:
                 pool.close()
                 pool.join()
+    partial.replace(root)  # rename(2): atomic, and it may replace an empty folder
     seconds = time.perf_counter() - start
     return SynthSummary(
         root=str(root),
