@@ -31,9 +31,11 @@
 #      (that machine, an AMD EPYC, has no bf16 hardware) (docs/results/stage_z/);
 #   Z2 Z's last checkpoints (float32) on W's scenes, as Z with schedule.seed 2 (docs/results/stage_z2/);
 #   Z3 Z2's last checkpoints on W's scenes, as Z with schedule.seed 3 (docs/results/stage_z3/);
-#   AA Z3's last checkpoints on 4,000 scenes (800 more: seeds 101 and 111), as Z3 with schedule.seed 4;
-#      stripped, they are the shipped twins (docs/results/stage_aa/).
-# The steps are where each run was stopped. A, D, T, Z3 and AA were stopped and resumed (--resume); resuming
+#   AA Z3's last checkpoints on 4,000 scenes (800 more: seeds 101 and 111), as Z3 with schedule.seed 4
+#      (docs/results/stage_aa/);
+#   AB AA's last checkpoints on 4,800 scenes (800 more: seeds 121 and 131), as AA with schedule.seed 5;
+#      stripped, they are the shipped twins (docs/results/stage_ab/).
+# The steps are where each run was stopped. A, D, T, Z3, AA and AB were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -42,7 +44,7 @@ source scripts/synth_once.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
-Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000
+Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -82,8 +84,11 @@ synth_once $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 
 synth_once $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
 synth_once $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
 [ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
+synth_once $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
+synth_once $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
+[ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -111,6 +116,8 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA; do
          extra="$anneal schedule.max_steps=$Z3_STEPS schedule.seed=3" ;;
       AA) out=sceneAA init=$runs/seedZ3_$kind/last.pt train=$data/train_mix5 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$AA_STEPS schedule.seed=4" ;;
+      AB) out=sceneAB init=$runs/sceneAA_$kind/last.pt train=$data/train_mix6 lr=5.0e-5 dropout=0
+         extra="$anneal schedule.max_steps=$AB_STEPS schedule.seed=5" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -122,5 +129,5 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA; do
     for kind in temporal single; do videopose strip $runs/mix${stage}_$kind/last.pt $runs/mix${stage}_$kind.pt --half; done
   fi
 done
-videopose strip $runs/sceneAA_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/sceneAA_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose strip $runs/sceneAB_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
+videopose strip $runs/sceneAB_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
