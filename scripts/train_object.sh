@@ -60,26 +60,10 @@ if needs 4; then
   [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
     $data/train_more61 $data/train_hard71
 fi
-if needs 5; then
-  synth_once $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
-  synth_once $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
-  [ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
-fi
-if needs 6; then
-  synth_once $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
-  synth_once $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
-  [ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
-fi
-if needs 7; then
-  synth_once $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
-  synth_once $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
-  [ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
-fi
-if needs 8; then
-  synth_once $data/train_more141 --sequences 400 --frames 30 --seed 141 --width 320 --height 240
-  synth_once $data/train_hard151 --sequences 400 --frames 30 --seed 151 --width 320 --height 240 $hard
-  [ -d $data/train_mix7 ] || videopose merge $data/train_mix7 $data/train_mix6 $data/train_more141 $data/train_hard151
-fi
+needs 5 && scene_batch $data 81 91 train_mix4 train_mix3
+needs 6 && scene_batch $data 101 111 train_mix5 train_mix4
+needs 7 && scene_batch $data 121 131 train_mix6 train_mix5
+needs 8 && scene_batch $data 141 151 train_mix7 train_mix6
 if needs 1 && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   synth_once $data/val15 --sequences 8 --frames 60 --seed 15

@@ -78,15 +78,9 @@ synth_once $data/train_more61 --sequences 400 --frames 30 --seed 61 --width 320 
 synth_once $data/train_hard71 --sequences 400 --frames 30 --seed 71 --width 320 --height 240 $hard
 [ -d $data/train_mix3 ] || videopose merge $data/train_mix3 $data/train_obj $data/train_hard $data/train_more $data/train_hard_more \
   $data/train_more61 $data/train_hard71
-synth_once $data/train_more81 --sequences 400 --frames 30 --seed 81 --width 320 --height 240
-synth_once $data/train_hard91 --sequences 400 --frames 30 --seed 91 --width 320 --height 240 $hard
-[ -d $data/train_mix4 ] || videopose merge $data/train_mix4 $data/train_mix3 $data/train_more81 $data/train_hard91
-synth_once $data/train_more101 --sequences 400 --frames 30 --seed 101 --width 320 --height 240
-synth_once $data/train_hard111 --sequences 400 --frames 30 --seed 111 --width 320 --height 240 $hard
-[ -d $data/train_mix5 ] || videopose merge $data/train_mix5 $data/train_mix4 $data/train_more101 $data/train_hard111
-synth_once $data/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240
-synth_once $data/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 $hard
-[ -d $data/train_mix6 ] || videopose merge $data/train_mix6 $data/train_mix5 $data/train_more121 $data/train_hard131
+scene_batch $data 81 91 train_mix4 train_mix3
+scene_batch $data 101 111 train_mix5 train_mix4
+scene_batch $data 121 131 train_mix6 train_mix5
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
 for stage in M N O P T V W X Y Z Z2 Z3 AA AB; do
   for kind in temporal single; do

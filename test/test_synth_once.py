@@ -1,5 +1,6 @@
-"""scripts/synth_once.sh: the training scripts generate each scene set once and keep what is there
-(that a stopped `videopose synth` leaves no set is test_synthetic's)."""
+"""scripts/synth_once.sh: the training scripts generate each scene set once, keep what is there and
+merge each batch of new scenes after the ones before (that a stopped `videopose synth` leaves no set
+is test_synthetic's)."""
 
 import os
 import stat
@@ -17,7 +18,8 @@ mkdir -p "$2" && echo frame > "$2/000001-color.png"
 """
 
 
-def _run(tmp_path: Path, target: Path, rc: int) -> subprocess.CompletedProcess:
+def _bash(tmp_path: Path, script: str, rc: int = 0) -> subprocess.CompletedProcess:
+    """Run `source scripts/synth_once.sh; SCRIPT` with the stub as `videopose`."""
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir(exist_ok=True)
     stub = bin_dir / "videopose"
@@ -25,8 +27,12 @@ def _run(tmp_path: Path, target: Path, rc: int) -> subprocess.CompletedProcess:
     stub.chmod(stub.stat().st_mode | stat.S_IXUSR)
     env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}", STUB_RC=str(rc),
                STUB_CALLS=str(tmp_path / "calls.txt"))
-    script = f"set -euo pipefail; source scripts/synth_once.sh; synth_once {target} --seed 7 --frames 3"
-    return subprocess.run(["bash", "-c", script], cwd=REPO, env=env, capture_output=True, text=True)
+    return subprocess.run(["bash", "-c", f"set -euo pipefail; source scripts/synth_once.sh; {script}"], cwd=REPO,
+                          env=env, capture_output=True, text=True)
+
+
+def _run(tmp_path: Path, target: Path, rc: int) -> subprocess.CompletedProcess:
+    return _bash(tmp_path, f"synth_once {target} --seed 7 --frames 3", rc)
 
 
 def _calls(tmp_path: Path) -> list[str]:
@@ -53,3 +59,16 @@ def test_an_existing_set_is_kept_and_not_generated_again(tmp_path: Path) -> None
     assert done.returncode == 0, done.stderr
     assert (target / "keep.txt").read_text() == "mine"
     assert _calls(tmp_path) == []
+
+
+def test_a_scene_batch_generates_both_kinds_once_and_merges_them_after_the_base(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    for _ in range(2):
+        done = _bash(tmp_path, f"scene_batch {data} 121 131 train_mix6 train_mix5")
+        assert done.returncode == 0, done.stderr
+    assert _calls(tmp_path) == [
+        f"synth {data}/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240",
+        f"synth {data}/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 "
+        "--occluders --motion-blur --exposure-changes --noise 4",
+        f"merge {data}/train_mix6 {data}/train_mix5 {data}/train_more121 {data}/train_hard131",
+    ]
