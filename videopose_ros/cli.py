@@ -340,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     synth = sub.add_parser("synth", help="write a synthetic dataset in YCB-Video's layout")
-    synth.add_argument("out", help="output dataset root")
+    synth.add_argument("out", help="output dataset root: a new or empty folder")
     synth.add_argument("--sequences", type=_positive, default=2, help="number of sequences (default 2)")
     synth.add_argument("--frames", type=_positive, default=60, help="frames per sequence (default 60)")
     synth.add_argument("--seed", type=int, default=0, help="random seed; the same seed gives the same data")
