@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from videopose_ros.cli import main
+from videopose_ros.data import merge
 from videopose_ros.data.merge import merge_datasets
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
 from videopose_ros.data.ycb_video import (
@@ -83,6 +85,29 @@ def test_a_merged_frame_is_the_source_frame(synthetic_root: Path, second_root: P
     merged = load_frame(out, f"{1 + offset:04d}/000002")
     for field in ("rgb", "depth", "label", "class_ids", "poses", "K", "boxes"):
         np.testing.assert_array_equal(getattr(merged, field), getattr(original, field))
+
+
+def test_a_stopped_merge_leaves_no_dataset_and_the_next_one_is_whole(synthetic_root: Path, second_root: Path,
+                                                                     tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    link, links = os.symlink, []
+
+    def stopped_after_three_links(*args, **kwargs) -> None:
+        if len(links) == 3:
+            raise KeyboardInterrupt
+        links.append(args)
+        link(*args, **kwargs)
+
+    monkeypatch.setattr(merge.os, "symlink", stopped_after_three_links)
+    with pytest.raises(KeyboardInterrupt):
+        merge_datasets(tmp_path / "mixed", [synthetic_root, second_root])
+    assert not (tmp_path / "mixed").exists()
+    monkeypatch.setattr(merge.os, "symlink", link)
+    written = merge_datasets(tmp_path / "mixed", [synthetic_root, second_root])
+    assert not (tmp_path / "mixed.partial").exists()
+    assert len(list_sequences(tmp_path / "mixed")) == 5
+    assert written.counts["all"] == len(read_image_set(tmp_path / "mixed", "all")) == sum(
+        len(list_frames(root, s)) for root in (synthetic_root, second_root) for s in list_sequences(root))
 
 
 def test_merge_refuses_other_classes_other_objects_and_an_existing_output(synthetic_root: Path, second_root: Path,

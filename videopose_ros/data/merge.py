@@ -14,6 +14,7 @@ the same surface (synthetic datasets of other seeds), so their bounding boxes mu
 from __future__ import annotations
 
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,8 +42,9 @@ class MergedSets:
 
 
 def merge_datasets(out: str | Path, sources: list[str | Path]) -> MergedSets:
-    """Write the merged dataset at ``out`` (which must not exist yet) and say which image sets it
-    wrote, with their frame counts. Raises ``DatasetError`` naming the source that does not fit."""
+    """Write the merged dataset at ``out`` (which must not exist yet; it is written at
+    ``<out>.partial`` and moved into place when whole) and say which image sets it wrote, with their
+    frame counts. Raises ``DatasetError`` naming the source that does not fit."""
     out = Path(out)
     roots = [Path(s).resolve() for s in sources]
     if len(roots) < 2:
@@ -72,15 +74,20 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> MergedSets:
     if number > 10000:
         raise DatasetError(f"{out}: {number} sequences do not fit four-digit sequence names")
     sets = {set_name: _renumbered_set(roots, renamed, set_name) for set_name in set_names}
-    (out / "data").mkdir(parents=True)
-    (out / "image_sets").mkdir()
-    (out / "classes.txt").write_text("".join(f"{name}\n" for name in classes))
-    os.symlink(roots[0] / "models", out / "models", target_is_directory=True)
+    # written beside ``out`` and moved into place when whole, so that a merge stopped midway leaves
+    # no dataset that reads as complete
+    partial = out.resolve().with_name(out.resolve().name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    (partial / "data").mkdir(parents=True)
+    (partial / "image_sets").mkdir()
+    (partial / "classes.txt").write_text("".join(f"{name}\n" for name in classes))
+    os.symlink(roots[0] / "models", partial / "models", target_is_directory=True)
     for root, names in zip(roots, renamed, strict=True):
         for old, new in names.items():
-            os.symlink(root / "data" / old, out / "data" / new, target_is_directory=True)
+            os.symlink(root / "data" / old, partial / "data" / new, target_is_directory=True)
     for set_name, lines in sets.items():
-        (out / "image_sets" / f"{set_name}.txt").write_text("".join(f"{line}\n" for line in lines))
+        (partial / "image_sets" / f"{set_name}.txt").write_text("".join(f"{line}\n" for line in lines))
+    partial.rename(out)
     return MergedSets({set_name: len(lines) for set_name, lines in sets.items()}, left_out)
 
 
