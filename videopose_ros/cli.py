@@ -191,6 +191,16 @@ def _strip(args: argparse.Namespace) -> None:
     print(f"wrote {args.out} ({Path(args.out).stat().st_size / 1e6:.1f} MB{', float16' if args.half else ''})")
 
 
+def _average(args: argparse.Namespace) -> None:
+    from videopose_ros.model.averaging import average_checkpoints
+    from videopose_ros.model.checkpoint import save_checkpoint
+
+    model, classes = average_checkpoints(args.checkpoints)
+    save_checkpoint(args.out, model, classes, half=args.half, averaged_checkpoints=len(args.checkpoints))
+    print(f"wrote {args.out}: the mean of {len(args.checkpoints)} checkpoints "
+          f"({Path(args.out).stat().st_size / 1e6:.1f} MB{', float16' if args.half else ''})")
+
+
 def _convert(args: argparse.Namespace) -> None:
     from bags.convert import convert_dataset
 
@@ -436,6 +446,12 @@ def build_parser() -> argparse.ArgumentParser:
     strip.add_argument("out", help="output checkpoint")
     strip.add_argument("--half", action="store_true", help="store the weights as float16 (half the size)")
     strip.set_defaults(run=_strip)
+    average = sub.add_parser("average", help="write the uniform average of checkpoints of one model (weight "
+                                             "averaging over training stages' ends)")
+    average.add_argument("out", help="output model checkpoint")
+    average.add_argument("checkpoints", nargs="+", help="model or training checkpoints of one config and classes")
+    average.add_argument("--half", action="store_true", help="store the weights as float16 (half the size)")
+    average.set_defaults(run=_average)
 
     convert = sub.add_parser("convert", help="YCB-Video (or synthetic) sequences -> one MCAP rosbag2 bag each")
     convert.add_argument("root", help="dataset root (YCB-Video layout)")
