@@ -33,8 +33,10 @@
 #   Z3 Z2's last checkpoints on W's scenes, as Z with schedule.seed 3 (docs/results/stage_z3/);
 #   AA Z3's last checkpoints on 4,000 scenes (800 more: seeds 101 and 111), as Z3 with schedule.seed 4
 #      (docs/results/stage_aa/);
-#   AB AA's last checkpoints on 4,800 scenes (800 more: seeds 121 and 131), as AA with schedule.seed 5;
-#      stripped, they are the shipped twins (docs/results/stage_ab/).
+#   AB AA's last checkpoints on 4,800 scenes (800 more: seeds 121 and 131), as AA with schedule.seed 5
+#      (docs/results/stage_ab/);
+#   average  the mean of AA's and AB's last checkpoints (videopose average, float16): the shipped twins
+#      (docs/results/weight_average/).
 # The steps are where each run was stopped. A, D, T, Z3, AA and AB were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -123,5 +125,6 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB; do
     for kind in temporal single; do videopose strip $runs/mix${stage}_$kind/last.pt $runs/mix${stage}_$kind.pt --half; done
   fi
 done
-videopose strip $runs/sceneAB_temporal/last.pt videopose_ros/weights/videopose_cpu.pt --half
-videopose strip $runs/sceneAB_single/last.pt videopose_ros/weights/videopose_cpu_single.pt --half
+videopose average videopose_ros/weights/videopose_cpu.pt $runs/sceneAA_temporal/last.pt $runs/sceneAB_temporal/last.pt --half
+videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/sceneAA_single/last.pt $runs/sceneAB_single/last.pt \
+  --half
