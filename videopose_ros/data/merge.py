@@ -14,7 +14,6 @@ the same surface (synthetic datasets of other seeds), so their bounding boxes mu
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 from videopose_ros.data.ycb_video import (
     DatasetError,
     every_frame,
+    fresh_partial,
     list_sequences,
     load_classes,
     load_model_points,
@@ -74,10 +74,7 @@ def merge_datasets(out: str | Path, sources: list[str | Path]) -> MergedSets:
     if number > 10000:
         raise DatasetError(f"{out}: {number} sequences do not fit four-digit sequence names")
     sets = {set_name: _renumbered_set(roots, renamed, set_name) for set_name in set_names}
-    # written beside ``out`` and moved into place when whole, so that a merge stopped midway leaves
-    # no dataset that reads as complete
-    partial = out.resolve().with_name(out.resolve().name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
+    partial = fresh_partial(out)
     (partial / "data").mkdir(parents=True)
     (partial / "image_sets").mkdir()
     (partial / "classes.txt").write_text("".join(f"{name}\n" for name in classes))

@@ -19,7 +19,6 @@ import dataclasses
 import io
 import multiprocessing
 import os
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +31,7 @@ from tqdm import tqdm
 
 from videopose_ros.data.render import Lighting, Renderer, SceneObject, TableTexture
 from videopose_ros.data.shapes import CLASS_SHAPES, YCB_CLASSES, Appearance, ClassShape, Primitive
-from videopose_ros.data.ycb_video import DatasetError
+from videopose_ros.data.ycb_video import DatasetError, fresh_partial
 from videopose_ros.geometry import (
     compose,
     look_at,
@@ -511,8 +510,7 @@ def generate_dataset(
     if root.exists() and (not root.is_dir() or any(root.iterdir())):
         raise DatasetError(f"{root}: already exists and is not empty; synth writes a new dataset "
                            "(remove it or name another folder)")
-    partial = root.resolve().with_name(root.resolve().name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
+    partial = fresh_partial(root)
     names = [f"{s:04d}" for s in range(config.sequences)]
     for name in names:
         (partial / "data" / name).mkdir(parents=True)

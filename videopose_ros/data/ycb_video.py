@@ -7,6 +7,7 @@ Every failure raises ``DatasetError`` whose message starts with the offending fi
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -232,3 +233,13 @@ def _read_image(path: Path, flags: int, dtype: type) -> np.ndarray:
     if image.dtype != dtype:
         raise DatasetError(f"{path}: expected {np.dtype(dtype).name} pixels, got {image.dtype}")
     return image
+
+
+def fresh_partial(root: str | Path) -> Path:
+    """The empty sibling ``<root>.partial`` that a dataset writer fills and then renames to
+    ``root``, so that a writer stopped midway leaves no folder that reads as a whole dataset (what
+    an earlier stopped writer left there is removed)."""
+    root = Path(root).resolve()
+    partial = root.with_name(root.name + ".partial")
+    shutil.rmtree(partial, ignore_errors=True)
+    return partial
