@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... AC bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... AD bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -21,9 +21,9 @@ STAGE="${STAGE:-A}"
 # 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
 # 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4),
 # 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6), 8 + seeds 141 and 151
-# (train_mix7).
+# (train_mix7), 9 + seeds 161 and 171 (train_mix8).
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -64,6 +64,7 @@ needs 5 && scene_batch $data 81 91 train_mix4 train_mix3
 needs 6 && scene_batch $data 101 111 train_mix5 train_mix4
 needs 7 && scene_batch $data 121 131 train_mix6 train_mix5
 needs 8 && scene_batch $data 141 151 train_mix7 train_mix6
+needs 9 && scene_batch $data 161 171 train_mix8 train_mix7
 if needs 1 && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   synth_once $data/val15 --sequences 8 --frames 60 --seed 15
@@ -86,7 +87,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-AC) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-AD) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -139,6 +140,8 @@ continuation() {
     AB) out=sceneAB train=$data/train_mix6 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=5"; from sceneAA ;;
     # as AB, from AB's twins, on 800 scenes more (seeds 141 and 151: 5,600 in all), schedule.seed 6
     AC) out=sceneAC train=$data/train_mix7 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=6"; from sceneAB ;;
+    # as AC, from AC's twins, on 800 scenes more (seeds 161 and 171: 6,400 in all), schedule.seed 7
+    AD) out=sceneAD train=$data/train_mix8 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=7"; from sceneAC ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
