@@ -156,13 +156,16 @@ for kind in temporal single; do
     out=$runs/objA_$kind
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from="$(shipped_twin $kind)" schedule.size_prior=false
-  else
+  elif [ "$STAGE" = B ]; then
     out=$runs/objB_$kind
     # joint: the encoder and decoders train too (dense stage on), from stage A's weights
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.dense=true schedule.size_prior=false schedule.init_from=$runs/objA_$kind/last.pt \
       schedule.init_dense_from=$runs/objD/last.pt \
       schedule.batch_size=2 schedule.clips_per_epoch=400 schedule.lr=5.0e-4 clip.clip_length=6 clip.max_step=6
+  else
+    echo "train_object.sh: STAGE=$STAGE has scenes but no recipe in continuation()" >&2
+    exit 2
   fi
   if [ -f $out/last.pt ]; then
     videopose train --resume $out/last.pt --out $out --quiet >> $out.out 2>&1 &

@@ -1,0 +1,50 @@
+"""scripts/train_object.sh and scripts/train_shipped.sh: every stage a user can name has its own
+recipe, and each recipe starts from a run that an earlier stage of the same chain writes, so that
+the shipped weights' recipe stays one chain (read from the scripts' text: running them takes hours)."""
+
+import re
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+CASE_LINE = re.compile(r"^\s+([A-Z][A-Z0-9]*)\) (.*)$", re.MULTILINE)
+
+
+def _case_block(text: str, start: str) -> dict[str, str]:
+    """The labels of the `case` block that follows ``start`` and each label's text up to `;;`."""
+    block = text[text.index(start):]
+    block = block[: re.search(r"\n\s*esac\b", block).start()]
+    recipes: dict[str, str] = {}
+    for match in CASE_LINE.finditer(block):
+        rest = block[match.start(2):]
+        recipes[match.group(1)] = rest[: rest.index(";;")]
+    return recipes
+
+
+def test_every_stage_of_train_object_has_one_recipe() -> None:
+    text = (REPO / "scripts/train_object.sh").read_text()
+    declared = re.search(r"declare -A scenes=\((.*?)\)\n", text, re.DOTALL)
+    assert declared is not None
+    stages = set(re.findall(r"\[([A-Z0-9]+)\]=\d+", declared.group(1)))
+    recipes = _case_block(text, "case $STAGE in")
+    # A and B have their own branches after the continuations, D its own exec before them
+    assert set(recipes) == stages - {"A", "B", "D"}
+    outs = {stage: re.search(r"out=(\w+)", recipe).group(1) for stage, recipe in recipes.items()}
+    for stage, recipe in recipes.items():
+        for start in re.findall(r"from (\w+)", recipe):
+            assert start in outs.values(), f"STAGE={stage} starts from {start}, which no stage writes"
+
+
+def test_train_shipped_is_one_chain() -> None:
+    text = (REPO / "scripts/train_shipped.sh").read_text()
+    order = re.search(r"for stage in ([A-Z0-9 ]+); do", text).group(1).split()
+    recipes = _case_block(text, "case $stage in")
+    assert order == list(recipes), "the loop runs the stages in the order their recipes are written"
+    written = {"graft"}  # the grafted twins are made before the loop
+    for stage in order:
+        recipe = " ".join(recipes[stage].split())
+        start = re.search(r"init=\$runs/(\w+?)_\$kind", recipe).group(1)
+        assert start in written, f"stage {stage} starts from {start} before any stage wrote it"
+        written.add(re.search(r"out=(\w+)", recipe).group(1))
+    averaged = re.findall(r"\$runs/(\w+?)_(temporal|single)/last\.pt", text[text.rindex("\ndone\n"):])
+    assert {kind for _, kind in averaged} == {"temporal", "single"}
+    assert {run for run, _ in averaged} <= written
