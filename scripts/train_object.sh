@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... AD bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... AE bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -21,29 +21,32 @@ STAGE="${STAGE:-A}"
 # 0 the default scenes (seed 11), 1 the harder ones alone (seed 31), 2 both (train_mix), 3 + seeds
 # 41 and 51 (train_mix2), 4 + seeds 61 and 71 (train_mix3), 5 + seeds 81 and 91 (train_mix4),
 # 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6), 8 + seeds 141 and 151
-# (train_mix7), 9 + seeds 161 and 171 (train_mix8).
+# (train_mix7), 9 + seeds 161 and 171 (train_mix8). AE reads level 9's new batch alone (train_new9):
+# no earlier training set is made for it.
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
 fi
 level=${scenes[$STAGE]}
-needs() { [ "$level" -ge "$1" ]; }  # does this stage read scenes of level $1 (or a set that holds them)?
+newest_only=false; [ "$STAGE" = AE ] && newest_only=true
+# does this stage read the training scenes of level $1 (or a set that holds them)?
+needs() { [ "$level" -ge "$1" ] && ! $newest_only; }
 mkdir -p $runs
 # bf16 autocast only where the CPU computes bf16 in hardware (AVX-512 BF16, AMX); elsewhere it is
 # emulated and 15x slower than float32 (docs/training.md, "bf16 autocast"). A resumed run keeps its own.
 bf16=$(python -c "from videopose_ros.backends.choice import has_bf16_hardware as h; print(str(h()).lower())")
 # data: training scenes (seed 11; not needed by the stages on the harder scenes alone), validation for
 # choosing (seed 12), held-out tests (seeds 13, 14)
-[ "$level" = 1 ] || synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
+[ "$level" = 1 ] || $newest_only || synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
 synth_once $data/test13 --sequences 6 --frames 60 --seed 13
 synth_once $data/test14 --sequences 6 --frames 60 --seed 14
 # the harder scenes of STAGE=H: training (seed 31), validation (seed 32), held-out tests (33, 34)
 hard="--occluders --motion-blur --exposure-changes --noise 4"
-if needs 1; then
-  synth_once $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
+needs 1 && synth_once $data/train_hard --sequences 400 --frames 30 --seed 31 --width 320 --height 240 $hard
+if [ "$level" -ge 1 ]; then
   synth_once $data/val_hard --sequences 4 --frames 60 --seed 32 $hard
   synth_once $data/test_hard33 --sequences 6 --frames 60 --seed 33 $hard
   synth_once $data/test_hard34 --sequences 6 --frames 60 --seed 34 $hard
@@ -65,7 +68,11 @@ needs 6 && scene_batch $data 101 111 train_mix5 train_mix4
 needs 7 && scene_batch $data 121 131 train_mix6 train_mix5
 needs 8 && scene_batch $data 141 151 train_mix7 train_mix6
 needs 9 && scene_batch $data 161 171 train_mix8 train_mix7
-if needs 1 && [ "$STAGE" != H ]; then
+if $newest_only; then
+  new_batch $data 161 171
+  [ -d $data/train_new9 ] || videopose merge $data/train_new9 $data/train_more161 $data/train_hard171
+fi
+if [ "$level" -ge 1 ] && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35
   synth_once $data/val15 --sequences 8 --frames 60 --seed 15
   synth_once $data/val35 --sequences 8 --frames 60 --seed 35 $hard
@@ -87,7 +94,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-AD) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-AE) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -142,6 +149,10 @@ continuation() {
     AC) out=sceneAC train=$data/train_mix7 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=6"; from sceneAB ;;
     # as AC, from AC's twins, on 800 scenes more (seeds 161 and 171: 6,400 in all), schedule.seed 7
     AD) out=sceneAD train=$data/train_mix8 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=7"; from sceneAC ;;
+    # AD's 800 new scenes alone (seeds 161 and 171; AD's 6,400 were lost with its machine), from the
+    # shipped twins, the rate annealed as AD over 600 steps (5 epochs of 120), schedule.seed 7
+    AE) out=newAE train=$data/train_new9 lr=5.0e-5
+        extra="$anneal schedule.max_steps=600 schedule.clips_per_epoch=960 schedule.seed=7" ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
