@@ -37,9 +37,15 @@
 #      (docs/results/stage_ab/);
 #   AC AB's last checkpoints on 5,600 scenes (800 more: seeds 141 and 151), as AB with schedule.seed 6
 #      (docs/results/stage_ac/);
-#   average  the shipped twins are means of last checkpoints (videopose average, float16): the temporal
-#      model of AB's and AC's, the single-frame model of AA's, AB's and AC's, each the best of its kind
-#      on validation (docs/results/stage_ac/validation.md).
+#   meanAC  means of last checkpoints (videopose average, float16): the temporal model of AB's and
+#      AC's, the single-frame model of AA's, AB's and AC's, each the best of its kind on validation
+#      (docs/results/stage_ac/validation.md); the single-frame one is the shipped single-frame model;
+#   AE the meanAC twins (a new machine had lost AB's, AC's and AD's runs; AD never ended) on AD's 800
+#      new scenes alone (seeds 161 and 171), the rate annealed from 5e-5 over 600 steps (5 epochs of
+#      120), schedule.seed 7 (docs/results/stage_ae/);
+#   average  the shipped temporal model is the mean of meanAC's temporal twin and AE's last checkpoint
+#      (docs/results/stage_ae/validation.md); AE's single-frame twin trained on the same budget but did
+#      not pass, so the single-frame model stays meanAC's.
 # The steps are where each run was stopped. A, D, T, Z3, AA, AB and AC were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -49,7 +55,7 @@ source scripts/synth_once.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
-Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000
+Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -87,8 +93,10 @@ scene_batch $data 81 91 train_mix4 train_mix3
 scene_batch $data 101 111 train_mix5 train_mix4
 scene_batch $data 121 131 train_mix6 train_mix5
 scene_batch $data 141 151 train_mix7 train_mix6
+new_batch $data 161 171
+[ -d $data/train_new9 ] || videopose merge $data/train_new9 $data/train_more161 $data/train_hard171
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -120,6 +128,8 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC; do
          extra="$anneal schedule.max_steps=$AB_STEPS schedule.seed=5" ;;
       AC) out=sceneAC init=$runs/sceneAB_$kind/last.pt train=$data/train_mix7 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$AC_STEPS schedule.seed=6" ;;
+      AE) out=newAE init=$runs/meanAC_$kind.pt train=$data/train_new9 lr=5.0e-5 dropout=0
+         extra="$anneal schedule.max_steps=$AE_STEPS schedule.clips_per_epoch=960 schedule.seed=7" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -130,7 +140,11 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC; do
   if [ $stage = T ] || [ $stage = Y ]; then
     for kind in temporal single; do videopose strip $runs/mix${stage}_$kind/last.pt $runs/mix${stage}_$kind.pt --half; done
   fi
+  if [ $stage = AC ]; then
+    videopose average $runs/meanAC_temporal.pt $runs/sceneAB_temporal/last.pt $runs/sceneAC_temporal/last.pt --half
+    videopose average $runs/meanAC_single.pt $runs/sceneAA_single/last.pt $runs/sceneAB_single/last.pt \
+      $runs/sceneAC_single/last.pt --half
+  fi
 done
-videopose average videopose_ros/weights/videopose_cpu.pt $runs/sceneAB_temporal/last.pt $runs/sceneAC_temporal/last.pt --half
-videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/sceneAA_single/last.pt $runs/sceneAB_single/last.pt \
-  $runs/sceneAC_single/last.pt --half
+videopose average videopose_ros/weights/videopose_cpu.pt $runs/meanAC_temporal.pt $runs/newAE_temporal/last.pt --half
+cp $runs/meanAC_single.pt videopose_ros/weights/videopose_cpu_single.pt

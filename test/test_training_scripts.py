@@ -39,12 +39,16 @@ def test_train_shipped_is_one_chain() -> None:
     order = re.search(r"for stage in ([A-Z0-9 ]+); do", text).group(1).split()
     recipes = _case_block(text, "case $stage in")
     assert order == list(recipes), "the loop runs the stages in the order their recipes are written"
+    # means made after one stage's runs end (`if [ $stage = X ]; then videopose average $runs/NAME_...`)
+    made_after = {stage: set(re.findall(r"videopose average \$runs/(\w+?)_(?:temporal|single)\.pt", body))
+                  for stage, body in re.findall(r"if \[ \$stage = (\w+) \]; then(.*?)\n  fi\n", text, re.DOTALL)}
     written = {"graft"}  # the grafted twins are made before the loop
     for stage in order:
         recipe = " ".join(recipes[stage].split())
         start = re.search(r"init=\$runs/(\w+?)_\$kind", recipe).group(1)
         assert start in written, f"stage {stage} starts from {start} before any stage wrote it"
         written.add(re.search(r"out=(\w+)", recipe).group(1))
-    averaged = re.findall(r"\$runs/(\w+?)_(temporal|single)/last\.pt", text[text.rindex("\ndone\n"):])
-    assert {kind for _, kind in averaged} == {"temporal", "single"}
-    assert {run for run, _ in averaged} <= written
+        written |= made_after.get(stage, set())
+    shipped = re.findall(r"\$runs/(\w+?)_(temporal|single)(?:/last)?\.pt", text[text.rindex("\ndone\n"):])
+    assert {kind for _, kind in shipped} == {"temporal", "single"}
+    assert {run for run, _ in shipped} <= written
