@@ -43,9 +43,13 @@
 #   AE the meanAC twins (a new machine had lost AB's, AC's and AD's runs; AD never ended) on AD's 800
 #      new scenes alone (seeds 161 and 171), the rate annealed from 5e-5 over 600 steps (5 epochs of
 #      120), schedule.seed 7 (docs/results/stage_ae/);
-#   average  the shipped temporal model is the mean of meanAC's temporal twin and AE's last checkpoint
-#      (docs/results/stage_ae/validation.md); AE's single-frame twin trained on the same budget but did
-#      not pass, so the single-frame model stays meanAC's.
+#   meanAE  the temporal mean of meanAC's temporal twin and AE's last checkpoint (docs/results/stage_ae/
+#      validation.md); AE's single-frame twin trained on the same budget but did not pass, so the
+#      single-frame twin stays meanAC's;
+#   AF the meanAE twins on 800 newer scenes alone (seeds 181 and 191), as AE with schedule.seed 8
+#      (docs/results/stage_af/);
+#   average  each shipped twin is the mean of its meanAE twin and AF's last checkpoint
+#      (docs/results/stage_af/validation.md).
 # The steps are where each run was stopped. A, D, T, Z3, AA, AB and AC were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
@@ -55,7 +59,7 @@ source scripts/synth_once.sh
 A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
-Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600
+Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600 AF_STEPS=600
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -95,8 +99,10 @@ scene_batch $data 121 131 train_mix6 train_mix5
 scene_batch $data 141 151 train_mix7 train_mix6
 new_batch $data 161 171
 [ -d $data/train_new9 ] || videopose merge $data/train_new9 $data/train_more161 $data/train_hard171
+new_batch $data 181 191
+[ -d $data/train_new10 ] || videopose merge $data/train_new10 $data/train_more181 $data/train_hard191
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -130,6 +136,8 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE; do
          extra="$anneal schedule.max_steps=$AC_STEPS schedule.seed=6" ;;
       AE) out=newAE init=$runs/meanAC_$kind.pt train=$data/train_new9 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$AE_STEPS schedule.clips_per_epoch=960 schedule.seed=7" ;;
+      AF) out=newAF init=$runs/meanAE_$kind.pt train=$data/train_new10 lr=5.0e-5 dropout=0
+         extra="$anneal schedule.max_steps=$AF_STEPS schedule.clips_per_epoch=960 schedule.seed=8" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -145,6 +153,10 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE; do
     videopose average $runs/meanAC_single.pt $runs/sceneAA_single/last.pt $runs/sceneAB_single/last.pt \
       $runs/sceneAC_single/last.pt --half
   fi
+  if [ $stage = AE ]; then
+    videopose average $runs/meanAE_temporal.pt $runs/meanAC_temporal.pt $runs/newAE_temporal/last.pt --half
+    cp $runs/meanAC_single.pt $runs/meanAE_single.pt
+  fi
 done
-videopose average videopose_ros/weights/videopose_cpu.pt $runs/meanAC_temporal.pt $runs/newAE_temporal/last.pt --half
-cp $runs/meanAC_single.pt videopose_ros/weights/videopose_cpu_single.pt
+videopose average videopose_ros/weights/videopose_cpu.pt $runs/meanAE_temporal.pt $runs/newAF_temporal/last.pt --half
+videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/meanAE_single.pt $runs/newAF_single/last.pt --half
