@@ -42,7 +42,7 @@
 #      (docs/results/stage_ac/validation.md); the single-frame one is the shipped single-frame model;
 #   AE the meanAC twins (a new machine had lost AB's, AC's and AD's runs; AD never ended) on AD's 800
 #      new scenes alone (seeds 161 and 171), the rate annealed from 5e-5 over 600 steps (5 epochs of
-#      120), schedule.seed 7 (docs/results/stage_ae/);
+#      120), schedule.seed 7, with bf16 autocast (that machine had AVX-512 BF16) (docs/results/stage_ae/);
 #   meanAE  the temporal mean of meanAC's temporal twin and AE's last checkpoint (docs/results/stage_ae/
 #      validation.md); AE's single-frame twin trained on the same budget but did not pass, so the
 #      single-frame twin stays meanAC's;
@@ -134,9 +134,9 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF; do
          extra="$anneal schedule.max_steps=$AB_STEPS schedule.seed=5" ;;
       AC) out=sceneAC init=$runs/sceneAB_$kind/last.pt train=$data/train_mix7 lr=5.0e-5 dropout=0
          extra="$anneal schedule.max_steps=$AC_STEPS schedule.seed=6" ;;
-      AE) out=newAE init=$runs/meanAC_$kind.pt train=$data/train_new9 lr=5.0e-5 dropout=0
+      AE) out=newAE init=$runs/meanAC_$kind.pt train=$data/train_new9 lr=5.0e-5 dropout=0 bf16=true
          extra="$anneal schedule.max_steps=$AE_STEPS schedule.clips_per_epoch=960 schedule.seed=7" ;;
-      AF) out=newAF init=$runs/meanAE_$kind.pt train=$data/train_new10 lr=5.0e-5 dropout=0
+      AF) out=newAF init=$runs/meanAE_$kind.pt train=$data/train_new10 lr=5.0e-5 dropout=0 bf16=true
          extra="$anneal schedule.max_steps=$AF_STEPS schedule.clips_per_epoch=960 schedule.seed=8" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
