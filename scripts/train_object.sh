@@ -71,8 +71,7 @@ needs 8 && scene_batch $data 141 151 train_mix7 train_mix6
 needs 9 && scene_batch $data 161 171 train_mix8 train_mix7
 if $newest_only; then
   read -r more harder merged <<< "${newest[$STAGE]}"
-  new_batch $data "$more" "$harder"
-  [ -d $data/$merged ] || videopose merge $data/$merged $data/train_more$more $data/train_hard$harder
+  scene_batch $data "$more" "$harder" "$merged"
 fi
 if [ "$level" -ge 1 ] && [ "$STAGE" != H ]; then
   # STAGE=M and later were chosen on more validation sequences than seeds 12 and 32 have: seeds 15 and 35

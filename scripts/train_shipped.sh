@@ -97,10 +97,8 @@ scene_batch $data 81 91 train_mix4 train_mix3
 scene_batch $data 101 111 train_mix5 train_mix4
 scene_batch $data 121 131 train_mix6 train_mix5
 scene_batch $data 141 151 train_mix7 train_mix6
-new_batch $data 161 171
-[ -d $data/train_new9 ] || videopose merge $data/train_new9 $data/train_more161 $data/train_hard171
-new_batch $data 181 191
-[ -d $data/train_new10 ] || videopose merge $data/train_new10 $data/train_more181 $data/train_hard191
+scene_batch $data 161 171 train_new9
+scene_batch $data 181 191 train_new10
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
 for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF; do
   for kind in temporal single; do
