@@ -7,6 +7,8 @@ import stat
 import subprocess
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 
 # A stand-in for `videopose synth OUT ARGS...`: records its arguments and exits with $STUB_RC, having
@@ -61,14 +63,18 @@ def test_an_existing_set_is_kept_and_not_generated_again(tmp_path: Path) -> None
     assert _calls(tmp_path) == []
 
 
-def test_a_scene_batch_generates_both_kinds_once_and_merges_them_after_the_base(tmp_path: Path) -> None:
+@pytest.mark.parametrize("bases", [(), ("train_mix5",), ("train_new9", "train_new10")])
+def test_a_scene_batch_generates_both_kinds_once_and_merges_them_after_the_bases(
+        tmp_path: Path, bases: tuple[str, ...]) -> None:
     data = tmp_path / "data"
     for _ in range(2):
-        done = _bash(tmp_path, f"scene_batch {data} 121 131 train_mix6 train_mix5")
+        done = _bash(tmp_path, f"scene_batch {data} 121 131 train_mix6 {' '.join(bases)}")
         assert done.returncode == 0, done.stderr
+    merged = " ".join([f"{data}/train_mix6", *(f"{data}/{b}" for b in bases), f"{data}/train_more121",
+                       f"{data}/train_hard131"])
     assert _calls(tmp_path) == [
         f"synth {data}/train_more121 --sequences 400 --frames 30 --seed 121 --width 320 --height 240",
         f"synth {data}/train_hard131 --sequences 400 --frames 30 --seed 131 --width 320 --height 240 "
         "--occluders --motion-blur --exposure-changes --noise 4",
-        f"merge {data}/train_mix6 {data}/train_mix5 {data}/train_more121 {data}/train_hard131",
+        f"merge {merged}",
     ]
