@@ -52,6 +52,19 @@ class LabelIoU:
         return float(100.0 * np.mean(values)) if values else 0.0
 
 
+@dataclass(frozen=True)
+class MatchedPose:
+    """One scored object's estimate beside its ground truth, for analyses beyond the table (errors
+    by visibility, by distance, ...)."""
+
+    sequence: str
+    class_name: str
+    rotation: np.ndarray  # 3 x 3, object -> camera
+    translation: np.ndarray  # (3,) metres
+    true_pose: np.ndarray  # 4 x 4, object -> camera
+    true_box: np.ndarray  # (4,) the box it was matched to: x1 y1 x2 y2, pixel edges
+
+
 @dataclass
 class EvalResult:
     table: ResultsTable
@@ -66,6 +79,7 @@ class EvalResult:
     tz_errors_m: list[float] = field(default_factory=list)
     sequence: str = ""  # the sequence being scored: its objects also go to ``sequence_tables``
     sequence_tables: dict[str, ResultsTable] = field(default_factory=dict)  # per sequence, for bootstraps
+    matched: list[MatchedPose] = field(default_factory=list)  # every matched object, in scoring order
 
     def record(self, class_name: str, add_error: float, adds_error: float) -> None:
         """One object's errors (inf: a miss), in the table and in its sequence's table."""
@@ -194,6 +208,7 @@ def score_frame(result: EvalResult, frame: GroundTruth, estimates: Sequence[Obje
         R, t = estimates[e].rotation, estimates[e].translation
         result.record(name, add(R, t, R_gt, t_gt, points[name]), adds(R, t, R_gt, t_gt, points[name]))
         result.add_errors(name, R, t, R_gt, t_gt)
+        result.matched.append(MatchedPose(result.sequence, name, R, t, frame.poses[g], truth_boxes[g]))
 
 
 def evaluate_dataset(
