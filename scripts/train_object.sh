@@ -73,9 +73,9 @@ needs 7 && scene_batch $data 121 131 train_mix6 train_mix5
 needs 8 && scene_batch $data 141 151 train_mix7 train_mix6
 needs 9 && scene_batch $data 161 171 train_mix8 train_mix7
 if $newest_only; then
-  IFS=";" read -ra batches <<< "${newest[$STAGE]}"
-  for batch in "${batches[@]}"; do
-    read -ra batch <<< "$batch"
+  IFS=";" read -ra lines <<< "${newest[$STAGE]}"
+  for line in "${lines[@]}"; do
+    read -ra batch <<< "$line"
     scene_batch $data "${batch[@]}"
   done
 fi
