@@ -62,7 +62,7 @@ class MatchedPose:
     rotation: np.ndarray  # 3 x 3, object -> camera
     translation: np.ndarray  # (3,) metres
     true_pose: np.ndarray  # 4 x 4, object -> camera
-    true_box: np.ndarray  # (4,) the box it was matched to: x1 y1 x2 y2, pixel edges
+    true_box: np.ndarray  # (4,) its annotated box: x1 y1 x2 y2, pixel edges
 
 
 @dataclass
