@@ -32,10 +32,9 @@ if [ -z "${scenes[$STAGE]:-}" ]; then
 fi
 level=${scenes[$STAGE]}
 # the scene_batch lines (SEED HARD_SEED MERGED [BASE...], ";" between them) of those stages
-declare -A newest=([AE]="161 171 train_new9" [AF]="181 191 train_new10"
-                   [AG]="161 171 train_new9; 181 191 train_new10; 201 211 train_new11 train_new9 train_new10"
-                   [AH]="161 171 train_new9; 181 191 train_new10; 201 211 train_new11 train_new9 train_new10; \
-                         221 231 train_new12 train_new11")
+declare -A newest=([AE]="161 171 train_new9" [AF]="181 191 train_new10")
+newest[AG]="${newest[AE]}; ${newest[AF]}; 201 211 train_new11 train_new9 train_new10"
+newest[AH]="${newest[AG]}; 221 231 train_new12 train_new11"
 newest_only=false; [ -n "${newest[$STAGE]:-}" ] && newest_only=true
 # does this stage read the training scenes of level $1 (or a set that holds them)?
 needs() { [ "$level" -ge "$1" ] && ! $newest_only; }
