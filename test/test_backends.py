@@ -251,17 +251,25 @@ def test_export_command_writes_a_folder_the_backends_open(tmp_path: Path, capsys
     assert "missing.pt: no such file" in capsys.readouterr().err
 
 
-@pytest.fixture(scope="module")
-def object_branch_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The CPU configuration with the object branch and the 6D rotation, random weights."""
+def _object_branch_model(tz_prior: bool, gate_bias: float = 0.0) -> VideoPose:
+    """The CPU configuration with the object branch and the 6D rotation, random weights; with
+    ``tz_prior``, the prior's gate at ``gate_bias`` (0: half open)."""
     from videopose_ros.model import CPU
 
     torch.manual_seed(3)
-    _, classes, _ = load_checkpoint()
-    model = VideoPose(dataclasses.replace(CPU, object_crop=56, rotation_form="6d"))
+    model = VideoPose(dataclasses.replace(CPU, object_crop=56, rotation_form="6d", tz_prior=tz_prior))
     torch.nn.init.normal_(model.heads.rot_out.weight, std=0.05)  # rotations that depend on the features
+    torch.nn.init.normal_(model.heads.trans_z.weight, std=0.05)  # and depths
+    if tz_prior:
+        torch.nn.init.constant_(model.heads.tz_gate.gate.bias, gate_bias)
+    return model
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["paper_tz", "tz_prior"])
+def object_branch_checkpoint(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    _, classes, _ = load_checkpoint()
     path = tmp_path_factory.mktemp("object_branch") / "object_branch.pt"
-    save_checkpoint(path, model, classes)
+    save_checkpoint(path, _object_branch_model(request.param), classes)
     return path
 
 
@@ -269,8 +277,13 @@ def object_branch_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_the_object_branch_exports_and_streams_as_eager_torch(backend: str, object_branch_checkpoint: Path,
                                                               frames: list[EngineFrame], tmp_path: Path) -> None:
     exported = export_for_checkpoint(object_branch_checkpoint, cache=tmp_path / "cache")
-    assert "image" in exported.manifest["graphs"]["objects"]["inputs"]
+    inputs = exported.manifest["graphs"]["objects"]["inputs"]
+    assert "image" in inputs
     eager_run = _stream(PoseEstimator.from_checkpoint(object_branch_checkpoint, backend="torch"), frames)
     engine = PoseEstimator.from_checkpoint(exported.folder, backend=backend)
     dt, dr = _largest_differences(_stream(engine, frames), eager_run)
     assert dt <= POSITION_TOLERANCE_M and dr <= ROTATION_TOLERANCE_RAD
+    if engine.backend.config.tz_prior:  # the carried estimates matter: with the gate shut the depths move
+        assert inputs["prev_translation"] == ["rois", 3]
+        shut = PoseEstimator(_object_branch_model(True, gate_bias=-50.0), load_checkpoint()[1])
+        assert _largest_differences(_stream(shut, frames), eager_run)[0] > 10 * POSITION_TOLERANCE_M

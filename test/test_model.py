@@ -34,12 +34,15 @@ def _clip(B: int = 2, T: int = 4, N: int = 3, seed: int = 0):
     return frames, K, poses, boxes, class_ids
 
 
-@pytest.mark.parametrize(("temporal", "object_crop"), [("rnn", 0), ("convgru", 0), ("none", 0), ("rnn", 56),
-                                                       ("none", 56)])
-def test_clip_forward_equals_streaming_steps(temporal: str, object_crop: int) -> None:
+@pytest.mark.parametrize(("temporal", "object_crop", "tz_prior"),
+                         [("rnn", 0, False), ("convgru", 0, False), ("none", 0, False), ("rnn", 56, False),
+                          ("none", 56, False), ("rnn", 56, True), ("convgru", 0, True)])
+def test_clip_forward_equals_streaming_steps(temporal: str, object_crop: int, tz_prior: bool) -> None:
     torch.manual_seed(0)
-    model = VideoPose(dataclasses.replace(TINY, temporal=temporal, object_crop=object_crop,
-                                          object_channels=16, rotation_form="6d" if object_crop else "quaternion"))
+    model = VideoPose(dataclasses.replace(TINY, temporal=temporal, object_crop=object_crop, object_channels=16,
+                                          rotation_form="6d" if object_crop else "quaternion", tz_prior=tz_prior))
+    if tz_prior:  # a gate half open, so that the carried translations decide the later frames' Tz
+        torch.nn.init.constant_(model.heads.tz_gate.gate.bias, 0.0)
     model.eval()
     frames, K, poses, boxes, class_ids = _clip()
     B, T, N = boxes.shape[:3]

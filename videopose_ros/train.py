@@ -94,10 +94,18 @@ def feature_dropout_mask(shape: tuple[int, ...], rate: float, seed: int) -> torc
 
 
 def make_optimizer(
-    model: torch.nn.Module, lr: float = LEARNING_RATE, weight_decay: float = WEIGHT_DECAY
+    model: torch.nn.Module, lr: float = LEARNING_RATE, weight_decay: float = WEIGHT_DECAY,
+    gate_lr: float | None = None,
 ) -> torch.optim.Optimizer:
-    """Adam with the paper's learning rate and weight decay, over the parameters that train."""
-    return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=weight_decay)
+    """Adam with the paper's learning rate and weight decay, over the parameters that train; with
+    ``gate_lr``, the Tz prior's gate (``heads.tz_gate``) in a second group at that rate."""
+    gate = getattr(getattr(model, "heads", None), "tz_gate", None)
+    if gate_lr is None or gate is None:
+        return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=weight_decay)
+    fast = {id(p) for p in gate.parameters()}
+    rest = [p for p in model.parameters() if p.requires_grad and id(p) not in fast]
+    return torch.optim.Adam([{"params": rest}, {"params": list(gate.parameters()), "lr": gate_lr}],
+                            lr=lr, weight_decay=weight_decay)
 
 
 def make_scheduler(

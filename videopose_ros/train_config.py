@@ -48,6 +48,9 @@ class ScheduleConfig:
     size_prior: bool = False  # box_scale: start the Tz layer at the training data's apparent sizes
     dense: bool = True  # False: train the object branch alone (no encoder / decoders; needs model.object_crop)
     bf16: bool = False  # forward under bfloat16 autocast (CPUs with AMX or AVX-512 BF16); float32 weights
+    # model.tz_prior: the rate of the prior's gate, new weights beside warm-started ones that a
+    # fine-tune's small rate would barely move (None: lr)
+    gate_lr: float | None = None
     # per object and frame after a clip's first, the chance that its pooled features are zeroed, so
     # that the pose must come from the warped memory: an objective that needs the memory (0: off)
     feature_dropout: float = 0.0
@@ -73,6 +76,8 @@ class TrainConfig:
             raise ValueError("schedule.batch_size and schedule.epochs must be at least 1")
         if not 0.0 <= self.schedule.feature_dropout < 1.0:
             raise ValueError(f"schedule.feature_dropout must be in [0, 1), got {self.schedule.feature_dropout}")
+        if self.schedule.gate_lr is not None and not self.model.tz_prior:
+            raise ValueError("schedule.gate_lr sets the rate of the Tz prior's gate: it needs model.tz_prior")
         if self.schedule.feature_dropout and self.model.temporal == "none":
             raise ValueError("schedule.feature_dropout needs a temporal block with memory (model.temporal is none)")
 

@@ -12,6 +12,7 @@ from videopose_ros.backends.onnx_export import (
     DENSE_OUTPUTS,
     MEMORY_OUTPUT,
     POSE_OUTPUTS,
+    PRIOR_INPUT,
     ExportedModel,
     ExportError,
 )
@@ -72,7 +73,11 @@ class ExportedBackend(ABC):
             else:
                 feeds["memory"] = _array(state.memory)
                 feeds["prev_boxes"], feeds["prev_camera_pose"] = _array(state.boxes), _array(state.camera_pose)
+            if self.config.tz_prior:  # zeros: no previous depth
+                known = state is not None and state.translation is not None
+                feeds[PRIOR_INPUT] = _array(state.translation) if known else np.zeros((len(boxes), 3), np.float32)
         out = self._run("objects", feeds)
         pose = PoseOutput(*(torch.from_numpy(out[name]) for name in POSE_OUTPUTS))
         memory = torch.from_numpy(out[MEMORY_OUTPUT]) if self.has_memory else None
-        return pose, TemporalState(memory, rois.boxes, pose_rows)
+        translation = pose.translation.clone() if self.config.tz_prior else None
+        return pose, TemporalState(memory, rois.boxes, pose_rows, translation)

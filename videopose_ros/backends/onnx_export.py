@@ -4,7 +4,8 @@
   (depth, label logits, conv5, depth-decoder features, coarse depth);
 - ``objects.onnx``: those maps, R boxes and class ids (R dynamic), K and the camera pose of the
   image and, for temporal models, the previous memory of each ROI with the boxes and camera poses
-  it was pooled under -> quaternion, translation, centre, Tz and the new memory.
+  it was pooled under (and, with ``tz_prior``, the previous translation estimates) -> quaternion,
+  translation, centre, Tz and the new memory.
 
 A new track enters with zero memory (its previous box and pose: the current ones), which is what
 eager torch does without a state, since warping zeros gives zeros.
@@ -40,7 +41,8 @@ DENSE_OUTPUTS = ("depth", "label_logits", "conv5", "depth_features", "depth_coar
 FRAME_INPUTS = ("conv5", "depth_features", "depth_coarse", "boxes", "class_ids", "K", "camera_pose")
 IMAGE_INPUT = "image"  # an input of objects.onnx too when the model has the object branch
 MEMORY_INPUTS = ("memory", "prev_boxes", "prev_camera_pose")
-PER_ROI_INPUTS = ("boxes", "class_ids", *MEMORY_INPUTS)  # one row per ROI: the dynamic axis
+PRIOR_INPUT = "prev_translation"  # a memory input too when the model has tz_prior
+PER_ROI_INPUTS = ("boxes", "class_ids", *MEMORY_INPUTS, PRIOR_INPUT)  # one row per ROI: the dynamic axis
 POSE_OUTPUTS = ("quaternion", "translation", "center", "tz")
 MEMORY_OUTPUT = "new_memory"
 MAX_ROIS = 256  # the bound of the dynamic ROI axis the exporter is given
@@ -68,6 +70,13 @@ def frame_inputs(config: ModelConfig) -> tuple[str, ...]:
     return (*FRAME_INPUTS[:3], IMAGE_INPUT, *FRAME_INPUTS[3:]) if config.object_crop else FRAME_INPUTS
 
 
+def memory_inputs(config: ModelConfig) -> tuple[str, ...]:
+    """The previous-step inputs of objects.onnx: none for the single-frame model."""
+    if config.temporal == "none":
+        return ()
+    return (*MEMORY_INPUTS, PRIOR_INPUT) if config.tz_prior else MEMORY_INPUTS
+
+
 class ObjectGraph(nn.Module):
     """``VideoPose.temporal_step`` for the ROIs of one image, memory in and out as tensors."""
 
@@ -76,7 +85,7 @@ class ObjectGraph(nn.Module):
         self.model = model
 
     def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """``frame_inputs(config)`` in order, then, for temporal models, ``MEMORY_INPUTS``."""
+        """``frame_inputs(config)`` in order, then ``memory_inputs(config)``."""
         image = None
         if self.model.config.object_crop:
             conv5, depth_features, depth_coarse, image, boxes, class_ids, K, camera_pose, *previous = inputs
@@ -148,7 +157,10 @@ def _example_inputs(model: VideoPose, rois: int = 2) -> tuple[torch.Tensor, tupl
     if not model.temporal.has_memory:
         return image, frame
     memory = torch.rand(rois, cfg.memory_channels, cfg.roi_size, cfg.roi_size, generator=generator)
-    return image, (*frame, memory, boxes + 2.0, pose.expand(rois, 4, 4).clone())
+    previous = (memory, boxes + 2.0, pose.expand(rois, 4, 4).clone())
+    if cfg.tz_prior:
+        previous += (torch.tensor([[0.1, -0.05, 0.8], [0.0, 0.0, 0.0]])[:rois],)  # one track with a prior, one without
+    return image, (*frame, *previous)
 
 
 def export_onnx(model: VideoPose, classes: Sequence[str], out_dir: str | Path, opset: int = DEFAULT_OPSET,
@@ -164,14 +176,13 @@ def export_onnx(model: VideoPose, classes: Sequence[str], out_dir: str | Path, o
     net = copy.deepcopy(model).cpu().float().eval()
     net.encoder.fuse_batchnorm()
     image, object_inputs = _example_inputs(net)
-    object_names = frame_inputs(net.config) + (MEMORY_INPUTS if net.temporal.has_memory else ())
+    object_names = frame_inputs(net.config) + memory_inputs(net.config)
     output_names = POSE_OUTPUTS + ((MEMORY_OUTPUT,) if net.temporal.has_memory else ())
     rows = torch.export.Dim("rois", min=1, max=MAX_ROIS)
     per_frame = {"conv5": None, "depth_features": None, "depth_coarse": None, IMAGE_INPUT: None,
                  "boxes": {0: rows}, "class_ids": {0: rows}, "K": None, "camera_pose": None}
     dynamic = [per_frame[name] for name in frame_inputs(net.config)]
-    if net.temporal.has_memory:
-        dynamic += [{0: rows}, {0: rows}, {0: rows}]
+    dynamic += [{0: rows}] * len(memory_inputs(net.config))
     dynamic = {"inputs": tuple(dynamic)}
     with torch.no_grad(), _quiet_exporter():
         dense_outputs = DenseGraph(net)(image)

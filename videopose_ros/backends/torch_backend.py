@@ -69,4 +69,5 @@ class TorchBackend:
         if self.precision == "float32":
             return pose, new_state
         return (PoseOutput(pose.quaternion.float(), pose.translation.float(), pose.center.float(), pose.tz.float()),
-                TemporalState(_float32(new_state.memory), new_state.boxes, new_state.camera_pose))
+                TemporalState(_float32(new_state.memory), new_state.boxes, new_state.camera_pose,
+                              _float32(new_state.translation)))

@@ -15,7 +15,8 @@ Three choices are configurable (``ModelConfig``), each with the paper's form as 
   between a known object's size and its box (scale-invariant depth, as CDPN and GDR-Net), so that
   the class-specific head learns each object's apparent size instead of an absolute depth;
 - ``rotation_form``: ``quaternion`` (the paper) or ``6d``, two matrix columns made orthonormal,
-  returned as a unit quaternion so that everything downstream is unchanged.
+  returned as a unit quaternion so that everything downstream is unchanged;
+- ``tz_prior``: off (the paper), or Tz blended with the track's previous depth (``tz_prior.py``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from videopose_ros.geometry import matrix_to_quat, quat_multiply, ray_rotation, translation_from_center
+from videopose_ros.model.tz_prior import TzPriorGate
 
 SOFTPLUS_ONE_METRE = 0.5413  # softplus(0.5413) = 1.0
 BOX_SCALE_SIZE = 0.1  # metres: the object size s0 that box_scale starts from
@@ -68,7 +70,7 @@ def roi_reference_depth(cell_depth: torch.Tensor) -> torch.Tensor:
 
 class PoseHeads(nn.Module):
     def __init__(self, in_features: int, width: int, num_classes: int, rotation: str = "egocentric",
-                 tz: str = "absolute", rotation_form: str = "quaternion") -> None:
+                 tz: str = "absolute", rotation_form: str = "quaternion", tz_prior: bool = False) -> None:
         super().__init__()
         self.num_classes = num_classes
         self.rotation, self.tz_mode, self.rotation_form = rotation, tz, rotation_form
@@ -78,6 +80,7 @@ class PoseHeads(nn.Module):
         self.trans_z = nn.Linear(width, num_classes)
         self.rot_hidden = nn.Linear(in_features, width)
         self.rot_out = nn.Linear(width, self.rotation_size * num_classes)
+        self.tz_gate = TzPriorGate(width) if tz_prior else None
         nn.init.zeros_(self.trans_xy.weight)
         nn.init.zeros_(self.trans_xy.bias)
         nn.init.normal_(self.trans_z.weight, std=1e-3)
@@ -95,8 +98,10 @@ class PoseHeads(nn.Module):
         boxes: torch.Tensor,
         K: torch.Tensor,
         reference_depth: torch.Tensor | None = None,
+        prior_tz: torch.Tensor | None = None,
     ) -> PoseOutput:
-        """``reference_depth`` (R,) is required with ``tz: roi_depth`` (see ``roi_reference_depth``)."""
+        """``reference_depth`` (R,) is required with ``tz: roi_depth`` (see ``roi_reference_depth``);
+        ``prior_tz`` (R,), 0 where a ROI has none, is read by heads built with ``tz_prior``."""
         flat = fused.flatten(1)
         hidden_t = torch.relu(self.trans_hidden(flat))
         hidden_r = torch.relu(self.rot_hidden(flat))
@@ -113,6 +118,8 @@ class PoseHeads(nn.Module):
             if reference_depth is None:
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
             tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
+        if self.tz_gate is not None and prior_tz is not None:
+            tz = self.tz_gate(tz, prior_tz.to(tz.dtype), hidden_t)
         quaternion = _select(self.rot_out(hidden_r), class_ids, self.rotation_size)
         if self.rotation_form == "6d":
             quaternion = matrix_to_quat(rotation_from_6d(quaternion))

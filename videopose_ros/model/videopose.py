@@ -24,6 +24,7 @@ from videopose_ros.model.heads import PoseHeads, PoseOutput, roi_reference_depth
 from videopose_ros.model.object_branch import ObjectBranch
 from videopose_ros.model.roi_align import roi_align
 from videopose_ros.model.temporal import TEMPORAL_BLOCKS
+from videopose_ros.model.tz_prior import prior_depth
 from videopose_ros.model.warp import warp_memory
 
 ENCODER_STRIDE = 16  # conv5_3
@@ -49,6 +50,7 @@ class TemporalState:
     memory: torch.Tensor | None  # (R, M, P, P), None for the single-frame model
     boxes: torch.Tensor  # (R, 4) the boxes the memory was pooled over
     camera_pose: torch.Tensor  # (R, 4, 4) world->camera of that frame
+    translation: torch.Tensor | None = None  # (R, 3) the estimates of that frame (zeros: none), for tz_prior
 
 
 @dataclass
@@ -106,7 +108,8 @@ class VideoPose(nn.Module):
             roi_channels += config.object_channels
         self.temporal = TEMPORAL_BLOCKS[config.temporal](roi_channels, config.memory_channels, config.fused_channels)
         self.heads = PoseHeads(config.fused_channels * config.roi_size**2, config.head_width, config.num_classes,
-                                       rotation=config.rotation, tz=config.tz, rotation_form=config.rotation_form)
+                               rotation=config.rotation, tz=config.tz, rotation_form=config.rotation_form,
+                               tz_prior=config.tz_prior)
         self.set_encoder_frozen(config.freeze_encoder)
         #: Optional ``name -> context manager`` called around each stage (``videopose bench`` sets it).
         self.stage_timer: Callable[[str], AbstractContextManager[object]] | None = None
@@ -199,10 +202,16 @@ class VideoPose(nn.Module):
                 )
         with self._stage("temporal"):
             fused, new_memory = self.temporal(features, memory)
+        prior = None
+        if self.config.tz_prior:
+            prior = rois.boxes.new_zeros(rois.boxes.shape[0])
+            if state is not None and state.translation is not None:
+                prior = prior_depth(state.translation, state.camera_pose, pose_roi)
         with self._stage("heads"):
             reference = roi_reference_depth(cell_depth) if self.config.tz == "roi_depth" else None
-            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, reference)
-        return pose, TemporalState(new_memory, rois.boxes, pose_roi)
+            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, reference, prior)
+        translation = pose.translation.detach() if self.config.tz_prior else None
+        return pose, TemporalState(new_memory, rois.boxes, pose_roi, translation)
 
     # --- entry points ----------------------------------------------------------------------
 
