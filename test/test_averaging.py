@@ -72,6 +72,18 @@ def test_other_models_other_classes_and_a_single_checkpoint_are_refused(tmp_path
         average_checkpoints([base])
 
 
+def test_a_checkpoint_from_before_a_config_option_averages_with_one_at_its_default(tmp_path: Path) -> None:
+    older, newer = _saved(tmp_path, 1), _saved(tmp_path, 2)
+    payload = torch.load(older, weights_only=True)
+    del payload["config"]["tz_prior"]  # written before the option existed
+    torch.save(payload, older)
+    model, _ = average_checkpoints([older, newer])
+    assert model.config == CONFIG
+    prior = _saved(tmp_path, 3, config=dataclasses.replace(CONFIG, tz_prior=True))
+    with pytest.raises(CheckpointError, match=r"config differs in tz_prior"):
+        average_checkpoints([older, prior])
+
+
 def test_cli_average_writes_a_loadable_half_checkpoint_and_fails_with_one_line(tmp_path: Path) -> None:
     a, b = _saved(tmp_path, 1), _saved(tmp_path, 2)
     out = tmp_path / "mean.pt"

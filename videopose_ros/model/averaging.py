@@ -23,15 +23,16 @@ def average_checkpoints(paths: Sequence[str | Path]) -> tuple[VideoPose, list[st
     if len(paths) < 2:
         raise CheckpointError(f"averaging needs at least two checkpoints, got {len(paths)}")
     first = read_payload(paths[0])
+    first_config = ModelConfig.from_dict(first["config"]).to_dict()
     sums = {name: value.double() if value.is_floating_point() else value.clone()
             for name, value in first["state_dict"].items()}
     for path in paths[1:]:
         payload = read_payload(path)
         if list(payload["classes"]) != list(first["classes"]):
             raise CheckpointError(f"{path}: trained for other classes than {paths[0]}")
-        if payload["config"] != first["config"]:
-            differing = sorted(k for k in set(first["config"]) | set(payload["config"])
-                               if first["config"].get(k) != payload["config"].get(k))
+        config = ModelConfig.from_dict(payload["config"]).to_dict()
+        if config != first_config:  # as loaded: a key older checkpoints lack counts as its default
+            differing = sorted(k for k in first_config if first_config[k] != config[k])
             raise CheckpointError(f"{path}: another model than {paths[0]} (config differs in {', '.join(differing)})")
         state = payload["state_dict"]
         if state.keys() != sums.keys() or any(state[k].shape != sums[k].shape for k in sums):
@@ -40,6 +41,6 @@ def average_checkpoints(paths: Sequence[str | Path]) -> tuple[VideoPose, list[st
             sums[name] = sums[name] + value.double() if value.is_floating_point() else value.clone()
     average = {name: (value / len(paths)).float() if value.is_floating_point() else value
                for name, value in sums.items()}
-    model = VideoPose(ModelConfig.from_dict(first["config"]))
+    model = VideoPose(ModelConfig.from_dict(first_config))
     model.load_state_dict(average)
     return model.eval(), list(first["classes"])
