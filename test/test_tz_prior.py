@@ -114,3 +114,29 @@ def test_prior_options_need_a_temporal_model_and_each_other() -> None:
     with pytest.raises(ValueError, match=r"needs model\.tz_prior"):
         TrainConfig(model=untouched, schedule=ScheduleConfig(gate_lr=1e-3))
     TrainConfig(model=dataclasses.replace(CPU, tz_prior=True), schedule=ScheduleConfig(gate_lr=1e-3))
+
+
+def test_the_gate_shift_script_raises_the_bias_and_refuses_a_model_without_the_prior(tmp_path) -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from videopose_ros.data.shapes import YCB_CLASSES
+    from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "shift_tz_gate.py"
+    model = VideoPose(dataclasses.replace(TINY, num_classes=len(YCB_CLASSES)))
+    save_checkpoint(tmp_path / "prior.pt", model, YCB_CLASSES)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "prior.pt"), str(tmp_path / "shifted.pt"),
+                           "--by", "3"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    shifted, _, _ = load_checkpoint(tmp_path / "shifted.pt")
+    assert float(shifted.heads.tz_gate.gate.bias.detach()) == pytest.approx(-3.0 + 3.0)
+    for name, value in model.state_dict().items():  # nothing else changes
+        if name != "heads.tz_gate.gate.bias":
+            torch.testing.assert_close(shifted.state_dict()[name], value)
+    save_checkpoint(tmp_path / "plain.pt", VideoPose(dataclasses.replace(TINY, tz_prior=False,
+                                                                         num_classes=len(YCB_CLASSES))), YCB_CLASSES)
+    refused = subprocess.run([sys.executable, str(script), str(tmp_path / "plain.pt"), str(tmp_path / "x.pt"),
+                              "--by", "3"], capture_output=True, text=True)
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "no Tz prior" in refused.stderr
