@@ -130,7 +130,9 @@ class UncertaintyModel:
     translation error lies mostly along the viewing ray (Tz), so the covariance is that of a
     cylinder about the ray: ``along`` on the ray, ``lateral`` across it."""
 
-    rgb_depth_fraction: float = 0.1  # sigma of Tz from the network, as a fraction of Tz
+    # sigma of Tz from the network, as a fraction of Tz: 0.3 for the model with the Tz prior, whose
+    # estimates are correlated from frame to frame (chosen on validation, docs/results/stage_ak/)
+    rgb_depth_fraction: float = 0.3
     rgb_lateral_px: float = 3.0  # sigma of the object's centre from the network, input-image pixels
     rgb_rotation_rad: float = 0.6
     depth_along_m: float = 0.008  # measured in the depth image (and ICP)
