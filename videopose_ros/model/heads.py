@@ -4,7 +4,7 @@ Translation: a shared hidden layer, then separate last layers for (Δcx, Δcy) (
 (n outputs). Rotation: a hidden layer, then a quaternion per class (4n outputs). The outputs of
 each ROI's own class are selected. Δc is predicted in units of the box size.
 
-Three choices are configurable (``ModelConfig``), each with the paper's form as the default:
+Four choices are configurable (``ModelConfig``), each with the paper's form as the default:
 - ``rotation``: ``egocentric`` regresses the camera-frame quaternion (the paper); ``allocentric``
   regresses the rotation relative to the viewing ray through the predicted centre and converts
   it, so that the same crop appearance maps to the same output wherever the object lies in the
