@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -140,3 +141,13 @@ def test_dense_warm_start_takes_the_maps_from_one_run_and_the_pose_from_another(
     torch.testing.assert_close(after.pose.quaternion, before.pose.quaternion, rtol=0, atol=0)
     torch.testing.assert_close(after.pose.translation, before.pose.translation, rtol=0, atol=0)
     assert not torch.equal(before.maps.label_logits, maps.label_logits)
+
+
+def test_a_warm_start_from_a_tz_prior_model_into_one_without_it_is_refused(tmp_path: Path) -> None:
+    from videopose_ros.model.checkpoint import warm_start
+
+    source = tmp_path / "prior.pt"
+    save_checkpoint(source, VideoPose(dataclasses.replace(TINY, tz_prior=True)), YCB_CLASSES)
+    with pytest.raises(CheckpointError, match=r"set model\.tz_prior=true"):
+        warm_start(VideoPose(TINY), source, YCB_CLASSES)
+    assert warm_start(VideoPose(dataclasses.replace(TINY, tz_prior=True)), source, YCB_CLASSES) == []
