@@ -144,10 +144,11 @@ def test_dense_warm_start_takes_the_maps_from_one_run_and_the_pose_from_another(
 
 
 def test_a_warm_start_from_a_tz_prior_model_into_one_without_it_is_refused(tmp_path: Path) -> None:
-    from videopose_ros.model.checkpoint import warm_start
+    from videopose_ros.model.checkpoint import DENSE_MODULES, warm_start
 
     source = tmp_path / "prior.pt"
     save_checkpoint(source, VideoPose(dataclasses.replace(TINY, tz_prior=True)), YCB_CLASSES)
     with pytest.raises(CheckpointError, match=r"set model\.tz_prior=true"):
         warm_start(VideoPose(TINY), source, YCB_CLASSES)
     assert warm_start(VideoPose(dataclasses.replace(TINY, tz_prior=True)), source, YCB_CLASSES) == []
+    warm_start(VideoPose(TINY), source, YCB_CLASSES, only=DENSE_MODULES)  # the dense stage alone: no heads

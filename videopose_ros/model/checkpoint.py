@@ -111,7 +111,7 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
     payload = read_payload(path)
     if list(payload["classes"]) != list(classes):
         raise CheckpointError(f"{path}: trained for other classes than the ones being trained")
-    if payload["config"].get("tz_prior") and not model.config.tz_prior:
+    if only is None and payload["config"].get("tz_prior") and not model.config.tz_prior:
         raise CheckpointError(f"{path}: the model reads the track's previous depth (model.tz_prior); "
                               "the one being trained does not: set model.tz_prior=true")
     source = payload["state_dict"]
