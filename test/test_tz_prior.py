@@ -5,6 +5,9 @@ in the optimiser."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from videopose_ros.data.shapes import YCB_CLASSES
 from videopose_ros.inference.tracks import TrackMemory
 from videopose_ros.model import CPU, ModelConfig, Rois, TemporalState, VideoPose
+from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 from videopose_ros.model.tz_prior import TzPriorGate, prior_depth, propagate_translation
 from videopose_ros.train import make_optimizer
 from videopose_ros.train_config import ScheduleConfig, TrainConfig
@@ -116,14 +121,7 @@ def test_prior_options_need_a_temporal_model_and_each_other() -> None:
     TrainConfig(model=dataclasses.replace(CPU, tz_prior=True), schedule=ScheduleConfig(gate_lr=1e-3))
 
 
-def test_the_gate_shift_script_raises_the_bias_and_refuses_a_model_without_the_prior(tmp_path) -> None:
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    from videopose_ros.data.shapes import YCB_CLASSES
-    from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
-
+def test_the_gate_shift_script_raises_the_bias_and_refuses_a_model_without_the_prior(tmp_path: Path) -> None:
     script = Path(__file__).resolve().parents[1] / "scripts" / "shift_tz_gate.py"
     model = VideoPose(dataclasses.replace(TINY, num_classes=len(YCB_CLASSES)))
     save_checkpoint(tmp_path / "prior.pt", model, YCB_CLASSES)

@@ -79,5 +79,5 @@ class ExportedBackend(ABC):
         out = self._run("objects", feeds)
         pose = PoseOutput(*(torch.from_numpy(out[name]) for name in POSE_OUTPUTS))
         memory = torch.from_numpy(out[MEMORY_OUTPUT]) if self.has_memory else None
-        translation = pose.translation.clone() if self.config.tz_prior else None
+        translation = pose.translation if self.config.tz_prior else None  # arrays the caller owns
         return pose, TemporalState(memory, rois.boxes, pose_rows, translation)
