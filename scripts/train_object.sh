@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... AI bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... AL bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -23,9 +23,9 @@ STAGE="${STAGE:-A}"
 # 6 + seeds 101 and 111 (train_mix5), 7 + seeds 121 and 131 (train_mix6), 8 + seeds 141 and 151
 # (train_mix7), 9 + seeds 161 and 171 (train_mix8). AE and AF read one new batch alone (seeds 161
 # and 171 as train_new9; 181 and 191 as train_new10), AG both and seeds 201 and 211 (train_new11),
-# AH those and seeds 221 and 231 (train_new12), as AI: no other training set is made for them.
+# AH those and seeds 221 and 231 (train_new12), as AI and AL: no other training set is made for them.
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12 [AL]=12)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -36,6 +36,7 @@ declare -A newest=([AE]="161 171 train_new9" [AF]="181 191 train_new10")
 newest[AG]="${newest[AE]}; ${newest[AF]}; 201 211 train_new11 train_new9 train_new10"
 newest[AH]="${newest[AG]}; 221 231 train_new12 train_new11"
 newest[AI]="${newest[AH]}"
+newest[AL]="${newest[AH]}"
 newest_only=false; [ -n "${newest[$STAGE]:-}" ] && newest_only=true
 # does this stage read the training scenes of level $1 (or a set that holds them)?
 needs() { [ "$level" -ge "$1" ] && ! $newest_only; }
@@ -108,7 +109,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-AI) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-AL) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -179,6 +180,13 @@ continuation() {
     # as AH on AH's scenes, schedule.seed 11, the temporal twin with the Tz prior (model.tz_prior: the
     # track's previous depth moved by the camera motion), its new gate at its own rate
     AI) out=tzpriorAI train=$data/train_new12 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=11"
+        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+    # as AI from the twins shipped after it (the temporal one with the gate raised by 3: stage AJ), on
+    # clips of 16 consecutive frames (2 a step: the same 32 frames per step), so the gate trains on a
+    # prior up to 15 estimates old instead of 3; schedule.seed 12
+    AL) out=longAL train=$data/train_new12 lr=5.0e-5
+        extra="$anneal schedule.max_steps=1000 schedule.seed=12 clip.clip_length=16 clip.max_step=1"
+        extra+=" schedule.batch_size=2 schedule.clips_per_epoch=400"
         if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
     *) return 1 ;;
   esac
