@@ -61,8 +61,12 @@ def test_the_gate_interpolates_log_depth_and_leaves_rows_without_a_prior(bias: f
     tz, prior = torch.tensor([0.8, 0.8, 1.5]), torch.tensor([1.2, 0.0, 0.6])
     share = 1.0 / (1.0 + np.exp(-bias))
     expected = [0.8 ** (1 - share) * 1.2 ** share, 0.8, 1.5 ** (1 - share) * 0.6 ** share]
-    out = gate(tz, prior, torch.randn(3, 4))
+    hidden = torch.randn(3, 4)
+    out = gate(tz, prior, hidden)
     np.testing.assert_allclose(out.detach().numpy(), expected, rtol=1e-6)
+    shares, gaps = gate.share_and_gap(tz, prior, hidden)  # what scripts/tz_gate_shares.py reads
+    np.testing.assert_allclose(shares.detach().numpy(), [share, 0.0, share], rtol=1e-6)
+    np.testing.assert_allclose(gaps[[0, 2]].detach().numpy(), np.log([1.2 / 0.8, 0.6 / 1.5]), rtol=1e-6)
 
 
 def _one_object_step(model: VideoPose, translation: torch.Tensor, camera_pose: torch.Tensor) -> torch.Tensor:

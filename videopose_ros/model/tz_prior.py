@@ -50,10 +50,14 @@ class TzPriorGate(nn.Module):
         nn.init.zeros_(self.gate.weight)
         nn.init.constant_(self.gate.bias, GATE_START)
 
+    def share_and_gap(self, tz: torch.Tensor, prior: torch.Tensor,
+                      hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The prior's share g (R,), 0 where there is no prior, and the log gap d (R,)."""
+        gap = torch.log(prior.clamp(min=MIN_PRIOR_TZ)) - torch.log(tz)
+        share = torch.sigmoid(self.gate(torch.cat([hidden, gap[:, None], gap.abs()[:, None]], dim=1)))[:, 0]
+        return share * (prior > 0).to(share.dtype), gap
+
     def forward(self, tz: torch.Tensor, prior: torch.Tensor, hidden: torch.Tensor) -> torch.Tensor:
         """Tz (R,) after the blend; rows whose ``prior`` is 0 keep ``tz``."""
-        log_tz = torch.log(tz)
-        gap = torch.log(prior.clamp(min=MIN_PRIOR_TZ)) - log_tz
-        share = torch.sigmoid(self.gate(torch.cat([hidden, gap[:, None], gap.abs()[:, None]], dim=1)))[:, 0]
-        share = share * (prior > 0).to(share.dtype)
-        return torch.exp(log_tz + share * gap)
+        share, gap = self.share_and_gap(tz, prior, hidden)
+        return torch.exp(torch.log(tz) + share * gap)
