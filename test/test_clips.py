@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from videopose_ros.data import clips
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
@@ -27,6 +29,20 @@ def test_grown_boxes_contain_the_original_and_grow_at_most_ten_percent() -> None
     assert np.all(grown[:, :2] <= boxes[:, :2]) and np.all(grown[:, 2:] >= boxes[:, 2:])
     growth = (grown[:, 2:] - grown[:, :2]) / (boxes[:, 2:] - boxes[:, :2]) - 1
     assert growth.min() >= 0 and growth.max() <= 0.1 + 1e-12 and growth.max() > 0.09
+
+
+@given(st.floats(0.05, 0.95), st.integers(0, 2**31 - 1))
+@settings(max_examples=25, deadline=None)
+def test_fragments_lie_inside_their_box_at_their_share_of_each_side(probability: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    boxes = np.tile([10.0, 20.0, 110.0, 70.0], (400, 1)) + rng.uniform(0, 50, size=(400, 1))
+    cut = clips.fragment_boxes(boxes, rng, probability)
+    changed = np.any(cut != boxes, axis=1)
+    assert np.all(cut[:, :2] >= boxes[:, :2] - 1e-9) and np.all(cut[:, 2:] <= boxes[:, 2:] + 1e-9)
+    share = (cut[changed, 2:] - cut[changed, :2]) / (boxes[changed, 2:] - boxes[changed, :2])
+    assert np.all((share >= 0.35 - 1e-9) & (share <= 0.75 + 1e-9))
+    # binomial: 400 draws, 5 standard deviations
+    assert abs(changed.mean() - probability) <= 5 * np.sqrt(probability * (1 - probability) / 400)
 
 
 def test_colour_jitter_and_noise_keep_the_range_and_change_the_image() -> None:
@@ -102,3 +118,16 @@ def test_sparse_key_frames_take_their_history_from_the_sequence_folder(clip_root
     assert item["frames"].shape[0] == 5
     last = load_frame(clip_root, "0001/000010")
     np.testing.assert_allclose(item["camera_poses"][-1].numpy(), last.camera_pose)
+
+
+def test_box_fragment_cuts_the_clip_boxes_inside_the_annotated_ones(clip_root: Path) -> None:
+    plain = clips.ClipConfig(clip_length=3, max_step=2, input_height=120, input_width=160, augment=False)
+    cut = clips.ClipConfig(clip_length=3, max_step=2, input_height=120, input_width=160, augment=True,
+                           box_growth=0.0, box_fragment=1.0)
+    a, b = clips.YCBVideoClips(clip_root, "train", plain)[5], clips.YCBVideoClips(clip_root, "train", cut)[5]
+    assert torch.equal(a["camera_poses"], b["camera_poses"])  # the same frames: only the boxes differ
+    valid = a["valid"]
+    box, part = a["boxes"][:, valid], b["boxes"][:, valid]
+    assert torch.all(part[..., :2] >= box[..., :2] - 1e-9) and torch.all(part[..., 2:] <= box[..., 2:] + 1e-9)
+    sides = (part[..., 2:] - part[..., :2]) / (box[..., 2:] - box[..., :2])
+    assert torch.all(sides <= 0.75 + 1e-9) and torch.all(sides >= 0.35 - 1e-9)

@@ -3,7 +3,8 @@
 A clip is ``clip_length`` frames 1:n:(clip_length * n) of a sequence with n random in 1..max_step,
 ending on the key frame (the frame the image set lists). It keeps the objects present in every
 frame of the clip. Augmentation (training only): colour jitter and Gaussian noise on the images,
-and each ground-truth box grown by a random 0-10 % of its width and height.
+each ground-truth box grown by a random 0-10 % of its width and height, and (``box_fragment``) some
+boxes cut to a part of their object.
 """
 
 from __future__ import annotations
@@ -49,6 +50,20 @@ def grow_boxes(boxes: np.ndarray, rng: np.random.Generator, max_fraction: float 
     return boxes + np.concatenate([-share * growth, (1 - share) * growth], axis=1)
 
 
+def fragment_boxes(boxes: np.ndarray, rng: np.random.Generator, probability: float,
+                   side: tuple[float, float] = (0.35, 0.75)) -> np.ndarray:
+    """Replace each box (N, 4) with probability ``probability`` by a random part of it (a share in
+    ``side`` of its width and, drawn apart, of its height, placed at random inside it): what a
+    label head gives for an object it segments only in part, whose box-scale depth is then too far."""
+    out = boxes.copy()
+    hit = rng.uniform(0, 1, size=len(boxes)) < probability
+    size = boxes[hit, 2:] - boxes[hit, :2]
+    keep = rng.uniform(*side, size=(int(hit.sum()), 2)) * size
+    start = boxes[hit, :2] + rng.uniform(0, 1, size=keep.shape) * (size - keep)
+    out[hit] = np.concatenate([start, start + keep], axis=1)
+    return out
+
+
 def colour_jitter(images: np.ndarray, rng: np.random.Generator, strength: float = 0.2) -> np.ndarray:
     """Brightness, contrast and saturation changes drawn once per clip, on float RGB (T, H, W, 3) in [0, 1]."""
     brightness = 1 + rng.uniform(-strength, strength)
@@ -74,6 +89,7 @@ class ClipConfig:
     max_objects: int = 8
     augment: bool = True
     box_growth: float = 0.1
+    box_fragment: float = 0.0  # share of (frame, object) boxes cut to a part of the object (augment only)
 
 
 def _resize_frame(frame: Frame, width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -157,6 +173,8 @@ class YCBVideoClips(Dataset):
         if cfg.augment and objects:
             n = len(objects)
             boxes[:, :n] = grow_boxes(boxes[:, :n].reshape(-1, 4), rng, cfg.box_growth).reshape(T, n, 4)
+            if cfg.box_fragment > 0:
+                boxes[:, :n] = fragment_boxes(boxes[:, :n].reshape(-1, 4), rng, cfg.box_fragment).reshape(T, n, 4)
         return {
             "frames": torch.from_numpy(images).permute(0, 3, 1, 2).contiguous(),
             "depth": torch.from_numpy(np.stack([r[1] for r in resized])),
