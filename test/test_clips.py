@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 from videopose_ros.data import clips
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
 from videopose_ros.data.ycb_video import DatasetError, load_frame
+from videopose_ros.model import CPU
+from videopose_ros.train_config import TrainConfig
 
 
 def test_steps_and_indices_end_on_the_key_frame() -> None:
@@ -131,3 +133,9 @@ def test_box_fragment_cuts_the_clip_boxes_inside_the_annotated_ones(clip_root: P
     assert torch.all(part[..., :2] >= box[..., :2] - 1e-9) and torch.all(part[..., 2:] <= box[..., 2:] + 1e-9)
     sides = (part[..., 2:] - part[..., :2]) / (box[..., 2:] - box[..., :2])
     assert torch.all(sides <= 0.75 + 1e-9) and torch.all(sides >= 0.35 - 1e-9)
+
+
+def test_a_box_fragment_rate_outside_zero_to_one_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"clip\.box_fragment is a probability"):
+        TrainConfig(model=CPU, clip=clips.ClipConfig(box_fragment=1.5))
+    assert TrainConfig(model=CPU, clip=clips.ClipConfig(box_fragment=0.1)).clip.box_fragment == 0.1

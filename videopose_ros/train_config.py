@@ -76,6 +76,8 @@ class TrainConfig:
             raise ValueError("schedule.batch_size and schedule.epochs must be at least 1")
         if not 0.0 <= self.schedule.feature_dropout < 1.0:
             raise ValueError(f"schedule.feature_dropout must be in [0, 1), got {self.schedule.feature_dropout}")
+        if not 0.0 <= self.clip.box_fragment <= 1.0:
+            raise ValueError(f"clip.box_fragment is a probability: it must be in [0, 1], got {self.clip.box_fragment}")
         if self.schedule.gate_lr is not None and not self.model.tz_prior:
             raise ValueError("schedule.gate_lr sets the rate of the Tz prior's gate: it needs model.tz_prior")
         if self.schedule.feature_dropout and self.model.temporal == "none":
