@@ -10,7 +10,13 @@ import torch
 
 from videopose_ros.data.shapes import YCB_CLASSES
 from videopose_ros.model import ModelConfig, Rois, VideoPose
-from videopose_ros.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from videopose_ros.model.checkpoint import (
+    DENSE_MODULES,
+    CheckpointError,
+    load_checkpoint,
+    save_checkpoint,
+    warm_start,
+)
 
 TINY = ModelConfig(input_height=64, input_width=64, width=0.125, embed_channels=8, decoder_channels=8,
                    memory_channels=8, fused_channels=8, head_width=16)
@@ -62,10 +68,6 @@ def test_damaged_or_foreign_files_are_named(tmp_path: Path) -> None:
 
 
 def test_recurrent_model_warm_started_from_single_frame_twin_computes_the_same(tmp_path) -> None:
-    import dataclasses
-
-    from videopose_ros.model.checkpoint import warm_start
-
     config = ModelConfig(input_height=64, input_width=96, width=0.125, embed_channels=8, decoder_channels=8,
                          memory_channels=8, fused_channels=16, head_width=32, temporal="none")
     torch.manual_seed(0)
@@ -114,10 +116,6 @@ def test_strip_writes_a_model_only_float16_checkpoint(tmp_path: Path) -> None:
 def test_dense_warm_start_takes_the_maps_from_one_run_and_the_pose_from_another(tmp_path: Path) -> None:
     """``init_dense_from``: a pose model whose dense-reading weights are zero (the object-branch
     stage) keeps its poses exactly and gains the dense run's depth and label maps exactly."""
-    import dataclasses
-
-    from videopose_ros.model.checkpoint import DENSE_MODULES, warm_start
-
     config = dataclasses.replace(TINY, object_crop=56, object_channels=8)
     torch.manual_seed(0)
     dense_run = VideoPose(config).eval()
@@ -144,8 +142,6 @@ def test_dense_warm_start_takes_the_maps_from_one_run_and_the_pose_from_another(
 
 
 def test_a_warm_start_from_a_tz_prior_model_into_one_without_it_is_refused(tmp_path: Path) -> None:
-    from videopose_ros.model.checkpoint import DENSE_MODULES, warm_start
-
     source = tmp_path / "prior.pt"
     save_checkpoint(source, VideoPose(dataclasses.replace(TINY, tz_prior=True)), YCB_CLASSES)
     with pytest.raises(CheckpointError, match=r"set model\.tz_prior=true"):

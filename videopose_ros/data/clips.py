@@ -172,9 +172,10 @@ class YCBVideoClips(Dataset):
                 poses[t, slot] = frame.poses[row]
         if cfg.augment and objects:
             n = len(objects)
-            boxes[:, :n] = grow_boxes(boxes[:, :n].reshape(-1, 4), rng, cfg.box_growth).reshape(T, n, 4)
-            if cfg.box_fragment > 0:
-                boxes[:, :n] = fragment_boxes(boxes[:, :n].reshape(-1, 4), rng, cfg.box_fragment).reshape(T, n, 4)
+            flat = grow_boxes(boxes[:, :n].reshape(-1, 4), rng, cfg.box_growth)
+            if cfg.box_fragment > 0:  # drawn only when asked, so earlier recipes keep their random streams
+                flat = fragment_boxes(flat, rng, cfg.box_fragment)
+            boxes[:, :n] = flat.reshape(T, n, 4)
         return {
             "frames": torch.from_numpy(images).permute(0, 3, 1, 2).contiguous(),
             "depth": torch.from_numpy(np.stack([r[1] for r in resized])),
