@@ -21,7 +21,7 @@ from videopose_ros.inference.tracks import TrackMemory
 from videopose_ros.model import CPU, ModelConfig, Rois, TemporalState, VideoPose
 from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
 from videopose_ros.model.tz_prior import TzPriorGate, prior_depth, propagate_translation
-from videopose_ros.train import make_optimizer
+from videopose_ros.train import make_optimizer, make_scheduler
 from videopose_ros.train_config import ScheduleConfig, TrainConfig
 
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
@@ -116,13 +116,37 @@ def test_the_gate_trains_at_its_own_rate() -> None:
     assert sum(len(g["params"]) for g in groups) == len([p for p in model.parameters() if p.requires_grad])
 
 
+def test_a_gate_rate_of_zero_holds_the_gate_while_the_rest_trains() -> None:
+    """``schedule.gate_lr=0`` keeps a warm-started gate as it was (stage AO), through Adam's weight
+    decay and the annealed schedule, while every other weight moves."""
+    model = VideoPose(TINY)
+    optimizer = make_optimizer(model, lr=1e-2, gate_lr=0.0)
+    scheduler = make_scheduler(optimizer, decay=0.6, every=1, floor=1e-6)
+    gate = dict(model.heads.tz_gate.named_parameters())
+    gate_before = {name: param.detach().clone() for name, param in gate.items()}
+    rest_before = [param.detach().clone() for param in optimizer.param_groups[0]["params"]]
+    for _ in range(3):
+        optimizer.zero_grad()
+        # every weight has a gradient (none sits at the minimum -0.37)
+        sum(((param.float() + 0.37) ** 2).sum() for param in model.parameters()).backward()
+        assert all(param.grad.abs().min() > 0 for param in gate.values())
+        optimizer.step()
+        scheduler.step()
+    for name, param in gate.items():
+        torch.testing.assert_close(param, gate_before[name], rtol=0, atol=0)
+    assert all(not torch.equal(param, before)
+               for param, before in zip(optimizer.param_groups[0]["params"], rest_before, strict=True))
+
 def test_prior_options_need_a_temporal_model_and_each_other() -> None:
     with pytest.raises(ValueError, match="tz_prior needs a temporal model"):
         dataclasses.replace(TINY, temporal="none")
     untouched = dataclasses.replace(CPU, tz_prior=False)
     with pytest.raises(ValueError, match=r"needs model\.tz_prior"):
         TrainConfig(model=untouched, schedule=ScheduleConfig(gate_lr=1e-3))
+    with pytest.raises(ValueError, match=r"gate_lr is a learning rate"):
+        TrainConfig(model=dataclasses.replace(CPU, tz_prior=True), schedule=ScheduleConfig(gate_lr=-1e-3))
     TrainConfig(model=dataclasses.replace(CPU, tz_prior=True), schedule=ScheduleConfig(gate_lr=1e-3))
+    TrainConfig(model=dataclasses.replace(CPU, tz_prior=True), schedule=ScheduleConfig(gate_lr=0.0))
 
 
 def test_the_gate_shift_script_raises_the_bias_and_refuses_a_model_without_the_prior(tmp_path: Path) -> None:

@@ -49,7 +49,7 @@ class ScheduleConfig:
     dense: bool = True  # False: train the object branch alone (no encoder / decoders; needs model.object_crop)
     bf16: bool = False  # forward under bfloat16 autocast (CPUs with AMX or AVX-512 BF16); float32 weights
     # model.tz_prior: the rate of the prior's gate, new weights beside warm-started ones that a
-    # fine-tune's small rate would barely move (None: lr)
+    # fine-tune's small rate would barely move (None: lr; 0 holds a warm-started gate as it is)
     gate_lr: float | None = None
     # per object and frame after a clip's first, the chance that its pooled features are zeroed, so
     # that the pose must come from the warped memory: an objective that needs the memory (0: off)
@@ -80,6 +80,9 @@ class TrainConfig:
             raise ValueError(f"clip.box_fragment is a probability: it must be in [0, 1], got {self.clip.box_fragment}")
         if self.schedule.gate_lr is not None and not self.model.tz_prior:
             raise ValueError("schedule.gate_lr sets the rate of the Tz prior's gate: it needs model.tz_prior")
+        if self.schedule.gate_lr is not None and self.schedule.gate_lr < 0:
+            raise ValueError(f"schedule.gate_lr is a learning rate (0 holds the gate): it must be >= 0, got "
+                             f"{self.schedule.gate_lr}")
         if self.schedule.feature_dropout and self.model.temporal == "none":
             raise ValueError("schedule.feature_dropout needs a temporal block with memory (model.temporal is none)")
 
