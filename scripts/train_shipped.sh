@@ -60,10 +60,14 @@
 #      (docs/results/stage_ah/validation.md);
 #   AI the meanAH twins on AH's 3,200 scenes, schedule.seed 11, the temporal twin with the Tz prior
 #      (model.tz_prior, its gate at schedule.gate_lr 5e-3) (docs/results/stage_ai/);
-#   final  the temporal model AI's last checkpoint with the gate's bias raised by 3 (stage AJ, set on
+#   shipAJ  the temporal model AI's last checkpoint with the gate's bias raised by 3 (stage AJ, set on
 #      validation: scripts/shift_tz_gate.py, docs/results/stage_aj/), the single-frame model the mean
-#      of meanAH's single-frame twin and AI's last checkpoint (docs/results/stage_ai/validation.md).
-# The steps are where each run was stopped. A, D, T, Z3, AA, AB and AC were stopped and resumed (--resume); resuming
+#      of meanAH's single-frame twin and AI's last checkpoint (docs/results/stage_ai/validation.md);
+#   AN the shipAJ twins on AH's 3,200 scenes, clips of 16 consecutive frames (clip.max_step 1), 8 a
+#      step, annealed as AH over 1,000 steps, schedule.seed 14, bf16 autocast, the temporal twin's gate
+#      at schedule.gate_lr 5e-3 (docs/results/stage_an/); stopped and resumed once, at step 100;
+#   final  each twin the mean of its shipAJ twin and AN's last checkpoint (docs/results/stage_an/validation.md).
+# The steps are where each run was stopped. A, D, T, Z3, AA, AB, AC and AN were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -73,7 +77,7 @@ A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
 Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600 AF_STEPS=600
-AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000
+AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000 AN_STEPS=1000
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -116,7 +120,7 @@ scene_batch $data 181 191 train_new10
 scene_batch $data 201 211 train_new11 train_new9 train_new10
 scene_batch $data 221 231 train_new12 train_new11
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -159,6 +163,10 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI; do
       AI) out=tzpriorAI init=$runs/meanAH_$kind.pt train=$data/train_new12 lr=5.0e-5 dropout=0 bf16=true
          extra="$anneal schedule.max_steps=$AI_STEPS schedule.seed=11"
          if [ $kind = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+      AN) out=longAN init=$runs/shipAJ_$kind.pt train=$data/train_new12 lr=5.0e-5 dropout=0 bf16=true
+         extra="$anneal schedule.max_steps=$AN_STEPS schedule.seed=14 clip.clip_length=16 clip.max_step=1"
+         extra+=" schedule.batch_size=8"
+         if [ $kind = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -190,7 +198,11 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI; do
     videopose average $runs/meanAH_temporal.pt $runs/meanAG_temporal.pt $runs/mixAH_temporal/last.pt --half
     videopose average $runs/meanAH_single.pt $runs/meanAG_single.pt $runs/mixAH_single/last.pt --half
   fi
+  if [ $stage = AI ]; then
+    videopose strip $runs/tzpriorAI_temporal/last.pt $runs/tzpriorAI_temporal.pt --half
+    python scripts/shift_tz_gate.py $runs/tzpriorAI_temporal.pt $runs/shipAJ_temporal.pt --by 3 --half
+    videopose average $runs/shipAJ_single.pt $runs/meanAH_single.pt $runs/tzpriorAI_single/last.pt --half
+  fi
 done
-videopose strip $runs/tzpriorAI_temporal/last.pt $runs/tzpriorAI_temporal.pt --half
-python scripts/shift_tz_gate.py $runs/tzpriorAI_temporal.pt videopose_ros/weights/videopose_cpu.pt --by 3 --half
-videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/meanAH_single.pt $runs/tzpriorAI_single/last.pt --half
+videopose average videopose_ros/weights/videopose_cpu.pt $runs/shipAJ_temporal.pt $runs/longAN_temporal/last.pt --half
+videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/shipAJ_single.pt $runs/longAN_single/last.pt --half
