@@ -251,24 +251,29 @@ def test_export_command_writes_a_folder_the_backends_open(tmp_path: Path, capsys
     assert "missing.pt: no such file" in capsys.readouterr().err
 
 
-def _object_branch_model(tz_prior: bool, gate_bias: float = 0.0) -> VideoPose:
+def _object_branch_model(prior: str, gate_bias: float = 0.0, age_weight: float = -4.0) -> VideoPose:
     """The CPU configuration with the object branch and the 6D rotation, random weights; with
-    ``tz_prior``, the prior's gate at ``gate_bias`` (0: half open)."""
+    ``prior`` "tz_prior" or "tz_prior_age", the prior's gate at ``gate_bias`` (0: half open) and,
+    for the latter, ``age_weight`` on its age input."""
     from videopose_ros.model import CPU
 
     torch.manual_seed(3)
-    model = VideoPose(dataclasses.replace(CPU, object_crop=56, rotation_form="6d", tz_prior=tz_prior))
+    model = VideoPose(dataclasses.replace(CPU, object_crop=56, rotation_form="6d", tz_prior=prior != "paper_tz",
+                                          tz_prior_age=prior == "tz_prior_age"))
     torch.nn.init.normal_(model.heads.rot_out.weight, std=0.05)  # rotations that depend on the features
     torch.nn.init.normal_(model.heads.trans_z.weight, std=0.05)  # and depths
-    if tz_prior:
+    if prior != "paper_tz":
         torch.nn.init.constant_(model.heads.tz_gate.gate.bias, gate_bias)
+    if prior == "tz_prior_age":
+        with torch.no_grad():
+            model.heads.tz_gate.gate.weight[:, -1] = age_weight
     return model
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["paper_tz", "tz_prior"])
+@pytest.fixture(scope="module", params=["paper_tz", "tz_prior", "tz_prior_age"])
 def object_branch_checkpoint(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     _, classes, _ = load_checkpoint()
-    path = tmp_path_factory.mktemp("object_branch") / "object_branch.pt"
+    path = tmp_path_factory.mktemp("object_branch") / f"{request.param}.pt"
     save_checkpoint(path, _object_branch_model(request.param), classes)
     return path
 
@@ -283,7 +288,13 @@ def test_the_object_branch_exports_and_streams_as_eager_torch(backend: str, obje
     engine = PoseEstimator.from_checkpoint(exported.folder, backend=backend)
     dt, dr = _largest_differences(_stream(engine, frames), eager_run)
     assert dt <= POSITION_TOLERANCE_M and dr <= ROTATION_TOLERANCE_RAD
-    if engine.backend.config.tz_prior:  # the carried estimates matter: with the gate shut the depths move
+    config = engine.backend.config
+    prior = "tz_prior_age" if config.tz_prior_age else "tz_prior" if config.tz_prior else "paper_tz"
+    if config.tz_prior:  # the carried estimates matter: with the gate shut the depths move
         assert inputs["prev_translation"] == ["rois", 3]
-        shut = PoseEstimator(_object_branch_model(True, gate_bias=-50.0), load_checkpoint()[1])
+        shut = PoseEstimator(_object_branch_model(prior, gate_bias=-50.0), load_checkpoint()[1])
         assert _largest_differences(_stream(shut, frames), eager_run)[0] > 10 * POSITION_TOLERANCE_M
+    if config.tz_prior_age:  # and so do the carried counts: without the age's weight the depths move
+        assert inputs["prev_estimates"] == ["rois"]
+        ageless = PoseEstimator(_object_branch_model(prior, age_weight=0.0), load_checkpoint()[1])
+        assert _largest_differences(_stream(ageless, frames), eager_run)[0] > 10 * POSITION_TOLERANCE_M

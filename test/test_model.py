@@ -34,15 +34,21 @@ def _clip(B: int = 2, T: int = 4, N: int = 3, seed: int = 0):
     return frames, K, poses, boxes, class_ids
 
 
-@pytest.mark.parametrize(("temporal", "object_crop", "tz_prior"),
-                         [("rnn", 0, False), ("convgru", 0, False), ("none", 0, False), ("rnn", 56, False),
-                          ("none", 56, False), ("rnn", 56, True), ("convgru", 0, True)])
-def test_clip_forward_equals_streaming_steps(temporal: str, object_crop: int, tz_prior: bool) -> None:
+@pytest.mark.parametrize(("temporal", "object_crop", "tz_prior", "tz_prior_age"),
+                         [("rnn", 0, False, False), ("convgru", 0, False, False), ("none", 0, False, False),
+                          ("rnn", 56, False, False), ("none", 56, False, False), ("rnn", 56, True, False),
+                          ("convgru", 0, True, False), ("rnn", 56, True, True)])
+def test_clip_forward_equals_streaming_steps(temporal: str, object_crop: int, tz_prior: bool,
+                                             tz_prior_age: bool) -> None:
     torch.manual_seed(0)
     model = VideoPose(dataclasses.replace(TINY, temporal=temporal, object_crop=object_crop, object_channels=16,
-                                          rotation_form="6d" if object_crop else "quaternion", tz_prior=tz_prior))
+                                          rotation_form="6d" if object_crop else "quaternion", tz_prior=tz_prior,
+                                          tz_prior_age=tz_prior_age))
     if tz_prior:  # a gate half open, so that the carried translations decide the later frames' Tz
         torch.nn.init.constant_(model.heads.tz_gate.gate.bias, 0.0)
+    if tz_prior_age:  # and one whose share depends on the carried count of estimates
+        with torch.no_grad():
+            model.heads.tz_gate.gate.weight[:, -1] = 2.0
     model.eval()
     frames, K, poses, boxes, class_ids = _clip()
     B, T, N = boxes.shape[:3]

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from videopose_ros.backends.onnx_export import (
+    AGE_INPUT,
     DENSE_OUTPUTS,
     MEMORY_OUTPUT,
     POSE_OUTPUTS,
@@ -76,8 +77,13 @@ class ExportedBackend(ABC):
             if self.config.tz_prior:  # zeros: no previous depth
                 known = state is not None and state.translation is not None
                 feeds[PRIOR_INPUT] = _array(state.translation) if known else np.zeros((len(boxes), 3), np.float32)
+            if self.config.tz_prior_age:  # zeros: no estimates behind the prior
+                known = state is not None and state.estimates is not None
+                feeds[AGE_INPUT] = _array(state.estimates) if known else np.zeros(len(boxes), np.float32)
         out = self._run("objects", feeds)
         pose = PoseOutput(*(torch.from_numpy(out[name]) for name in POSE_OUTPUTS))
         memory = torch.from_numpy(out[MEMORY_OUTPUT]) if self.has_memory else None
         translation = pose.translation if self.config.tz_prior else None  # arrays the caller owns
-        return pose, TemporalState(memory, rois.boxes, pose_rows, translation)
+        # the count is bookkeeping, not a graph output: this step's estimate is one more
+        estimates = torch.from_numpy(feeds[AGE_INPUT] + 1.0) if self.config.tz_prior_age else None
+        return pose, TemporalState(memory, rois.boxes, pose_rows, translation, estimates)

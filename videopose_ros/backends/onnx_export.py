@@ -42,7 +42,8 @@ FRAME_INPUTS = ("conv5", "depth_features", "depth_coarse", "boxes", "class_ids",
 IMAGE_INPUT = "image"  # an input of objects.onnx too when the model has the object branch
 MEMORY_INPUTS = ("memory", "prev_boxes", "prev_camera_pose")
 PRIOR_INPUT = "prev_translation"  # a memory input too when the model has tz_prior
-PER_ROI_INPUTS = ("boxes", "class_ids", *MEMORY_INPUTS, PRIOR_INPUT)  # one row per ROI: the dynamic axis
+AGE_INPUT = "prev_estimates"  # and this one when it has tz_prior_age
+PER_ROI_INPUTS = ("boxes", "class_ids", *MEMORY_INPUTS, PRIOR_INPUT, AGE_INPUT)  # one row per ROI: the dynamic axis
 POSE_OUTPUTS = ("quaternion", "translation", "center", "tz")
 MEMORY_OUTPUT = "new_memory"
 MAX_ROIS = 256  # the bound of the dynamic ROI axis the exporter is given
@@ -74,7 +75,8 @@ def memory_inputs(config: ModelConfig) -> tuple[str, ...]:
     """The previous-step inputs of objects.onnx: none for the single-frame model."""
     if config.temporal == "none":
         return ()
-    return (*MEMORY_INPUTS, PRIOR_INPUT) if config.tz_prior else MEMORY_INPUTS
+    prior = (PRIOR_INPUT,) if config.tz_prior else ()
+    return (*MEMORY_INPUTS, *prior, *((AGE_INPUT,) if config.tz_prior_age else ()))
 
 
 class ObjectGraph(nn.Module):
@@ -160,6 +162,8 @@ def _example_inputs(model: VideoPose, rois: int = 2) -> tuple[torch.Tensor, tupl
     previous = (memory, boxes + 2.0, pose.expand(rois, 4, 4).clone())
     if cfg.tz_prior:
         previous += (torch.tensor([[0.1, -0.05, 0.8], [0.0, 0.0, 0.0]])[:rois],)  # one track with a prior, one without
+    if cfg.tz_prior_age:
+        previous += (torch.tensor([3.0, 0.0])[:rois],)  # three estimates behind the prior, none
     return image, (*frame, *previous)
 
 

@@ -70,4 +70,4 @@ class TorchBackend:
             return pose, new_state
         return (PoseOutput(pose.quaternion.float(), pose.translation.float(), pose.center.float(), pose.tz.float()),
                 TemporalState(_float32(new_state.memory), new_state.boxes, new_state.camera_pose,
-                              _float32(new_state.translation)))
+                              _float32(new_state.translation), _float32(new_state.estimates)))

@@ -5,7 +5,7 @@ A track is a class and its box; an ROI continues the track of its class whose la
 it most (IoU at least ``min_iou``), each track taken once per frame, best-scoring ROI first. A
 track unseen for more than ``max_absent`` frames is dropped; a new track starts with zero memory,
 which is what the temporal blocks assume when there is no history (and zero translation: no
-previous depth for a model with ``tz_prior``).
+previous depth for a model with ``tz_prior``; no estimates behind it for one with ``tz_prior_age``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ class Track:
     memory: torch.Tensor | None  # (M, P, P) after the last step it was seen in
     camera_pose: torch.Tensor  # (4, 4) world->camera of that step
     translation: torch.Tensor | None = None  # (3,) the estimate of that step, for tz_prior models
+    estimates: torch.Tensor | None = None  # () the estimates it has made, for tz_prior_age models
     absent: int = 0  # frames since it was last seen
 
 
@@ -69,20 +70,22 @@ class TrackMemory:
         known = [self.tracks.get(t) for t in track_ids]
         if memory_shape is None or not any(k is not None and k.memory is not None for k in known):
             return None
-        rows, prev_boxes, prev_poses, translations = [], [], [], []
+        rows, prev_boxes, prev_poses, translations, estimates = [], [], [], [], []
         for i, track in enumerate(known):
             if track is None or track.memory is None:
                 rows.append(boxes.new_zeros(memory_shape))
                 prev_boxes.append(boxes[i])
                 prev_poses.append(camera_pose)
                 translations.append(boxes.new_zeros(3))
+                estimates.append(boxes.new_zeros(()))
             else:
                 rows.append(track.memory)
                 prev_boxes.append(torch.as_tensor(track.box, dtype=boxes.dtype, device=boxes.device))
                 prev_poses.append(track.camera_pose)
                 translations.append(boxes.new_zeros(3) if track.translation is None else track.translation)
+                estimates.append(boxes.new_zeros(()) if track.estimates is None else track.estimates)
         return TemporalState(torch.stack(rows), torch.stack(prev_boxes), torch.stack(prev_poses),
-                             torch.stack(translations))
+                             torch.stack(translations), torch.stack(estimates))
 
     def update(self, track_ids: list[int], class_ids: np.ndarray, state: TemporalState) -> None:
         """Store this frame's state rows; age the tracks not seen and drop the stale ones."""
@@ -96,8 +99,9 @@ class TrackMemory:
         for i, track_id in enumerate(track_ids):
             memory = None if state.memory is None else state.memory[i].detach()
             translation = None if state.translation is None else state.translation[i].detach()
+            estimates = None if state.estimates is None else state.estimates[i].detach()
             self.tracks[track_id] = Track(track_id, int(class_ids[i]), boxes[i], memory,
-                                          state.camera_pose[i].detach(), translation)
+                                          state.camera_pose[i].detach(), translation, estimates)
 
     def age(self) -> None:
         """A frame with no ROI at all."""

@@ -98,6 +98,8 @@ def load_checkpoint(
 #: The dense stage's modules (encoder, feature fusion, depth and label decoders): what a run that
 #: trained only the per-pixel outputs hands to the pose models (``schedule.init_dense_from``).
 DENSE_MODULES = ("encoder.", "fusion.", "depth_decoder.", "label_decoder.")
+#: The Tz prior gate's weight, whose last column reads the prior's age with ``tz_prior_age``.
+AGE_GATE = "heads.tz_gate.gate.weight"
 
 
 def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
@@ -107,13 +109,18 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
     A recurrent block started from a single-frame one takes its
     feature weights, with the memory's input weights at zero and the memory's output rows left
     as initialised, so that the temporal model begins by computing exactly what the single-frame
-    model computed (a two-stage schedule). Returns the names left as initialised."""
+    model computed (a two-stage schedule). A Tz prior gate that reads the prior's age, started from
+    one that does not, begins with that input's weight at zero: the same shares. Returns the names
+    left as initialised."""
     payload = read_payload(path)
     if list(payload["classes"]) != list(classes):
         raise CheckpointError(f"{path}: trained for other classes than the ones being trained")
     if only is None and payload["config"].get("tz_prior") and not model.config.tz_prior:
         raise CheckpointError(f"{path}: the model reads the track's previous depth (model.tz_prior); "
                               "the one being trained does not: set model.tz_prior=true")
+    if only is None and payload["config"].get("tz_prior_age") and not model.config.tz_prior_age:
+        raise CheckpointError(f"{path}: its Tz prior's gate reads the prior's age (model.tz_prior_age); "
+                              "the one being trained does not: set model.tz_prior_age=true")
     source = payload["state_dict"]
     target = model.state_dict()
     memory = model.config.memory_channels
@@ -132,6 +139,9 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
                     given.shape[0] + memory == value.shape[0]:
                 value[memory:].copy_(given)  # the fused rows; the memory rows keep their init
                 kept.append(f"{name}[:{memory}]")
+            elif name == AGE_GATE and given is not None and given.shape[1] + 1 == value.shape[1]:
+                value.zero_()
+                value[:, :-1].copy_(given)  # a gate without the age input: the age's weight starts at zero
             else:
                 kept.append(name)
     return kept

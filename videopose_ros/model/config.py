@@ -38,6 +38,7 @@ class ModelConfig:
     object_crop: int = 0  # 0: the paper's ROI features; S > 0: also an S x S image crop per object (8 x roi_size)
     object_channels: int = 128  # channels of the object branch's features
     tz_prior: bool = False  # temporal models: also read the track's previous Tz, moved by the camera motion
+    tz_prior_age: bool = False  # tz_prior: its gate also reads how many estimates lie behind the prior
 
     def __post_init__(self) -> None:
         if self.temporal not in ("none", "rnn", "convgru"):
@@ -54,6 +55,8 @@ class ModelConfig:
             raise ValueError(f"object_crop must be 0 or 8 x roi_size = {8 * self.roi_size}, got {self.object_crop}")
         if self.tz_prior and self.temporal == "none":
             raise ValueError("tz_prior needs a temporal model (temporal: rnn or convgru): it reads the track's history")
+        if self.tz_prior_age and not self.tz_prior:
+            raise ValueError("tz_prior_age gives the Tz prior's gate the prior's age: it needs tz_prior")
         if self.input_height % 16 or self.input_width % 16:
             raise ValueError(f"input size must be a multiple of 16, got {self.input_width}x{self.input_height}")
         if not 0 < self.width <= 4:

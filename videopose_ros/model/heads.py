@@ -70,7 +70,8 @@ def roi_reference_depth(cell_depth: torch.Tensor) -> torch.Tensor:
 
 class PoseHeads(nn.Module):
     def __init__(self, in_features: int, width: int, num_classes: int, rotation: str = "egocentric",
-                 tz: str = "absolute", rotation_form: str = "quaternion", tz_prior: bool = False) -> None:
+                 tz: str = "absolute", rotation_form: str = "quaternion", tz_prior: bool = False,
+                 tz_prior_age: bool = False) -> None:
         super().__init__()
         self.num_classes = num_classes
         self.rotation, self.tz_mode, self.rotation_form = rotation, tz, rotation_form
@@ -80,7 +81,7 @@ class PoseHeads(nn.Module):
         self.trans_z = nn.Linear(width, num_classes)
         self.rot_hidden = nn.Linear(in_features, width)
         self.rot_out = nn.Linear(width, self.rotation_size * num_classes)
-        self.tz_gate = TzPriorGate(width) if tz_prior else None
+        self.tz_gate = TzPriorGate(width, reads_age=tz_prior_age) if tz_prior else None
         nn.init.zeros_(self.trans_xy.weight)
         nn.init.zeros_(self.trans_xy.bias)
         nn.init.normal_(self.trans_z.weight, std=1e-3)
@@ -99,9 +100,11 @@ class PoseHeads(nn.Module):
         K: torch.Tensor,
         reference_depth: torch.Tensor | None = None,
         prior_tz: torch.Tensor | None = None,
+        prior_estimates: torch.Tensor | None = None,
     ) -> PoseOutput:
         """``reference_depth`` (R,) is required with ``tz: roi_depth`` (see ``roi_reference_depth``);
-        ``prior_tz`` (R,), 0 where a ROI has none, is read by heads built with ``tz_prior``."""
+        ``prior_tz`` (R,), 0 where a ROI has none, is read by heads built with ``tz_prior``, and
+        ``prior_estimates`` (R,), the track's estimates behind it, by those with ``tz_prior_age``."""
         flat = fused.flatten(1)
         hidden_t = torch.relu(self.trans_hidden(flat))
         hidden_r = torch.relu(self.rot_hidden(flat))
@@ -119,7 +122,7 @@ class PoseHeads(nn.Module):
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
             tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
         if self.tz_gate is not None and prior_tz is not None:
-            tz = self.tz_gate(tz, prior_tz.to(tz.dtype), hidden_t)
+            tz = self.tz_gate(tz, prior_tz.to(tz.dtype), hidden_t, prior_estimates)
         quaternion = _select(self.rot_out(hidden_r), class_ids, self.rotation_size)
         if self.rotation_form == "6d":
             quaternion = matrix_to_quat(rotation_from_6d(quaternion))

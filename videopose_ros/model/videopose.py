@@ -51,6 +51,7 @@ class TemporalState:
     boxes: torch.Tensor  # (R, 4) the boxes the memory was pooled over
     camera_pose: torch.Tensor  # (R, 4, 4) world->camera of that frame
     translation: torch.Tensor | None = None  # (R, 3) the estimates of that frame (zeros: none), for tz_prior
+    estimates: torch.Tensor | None = None  # (R,) how many estimates each track has made so far, for tz_prior_age
 
 
 @dataclass
@@ -109,7 +110,7 @@ class VideoPose(nn.Module):
         self.temporal = TEMPORAL_BLOCKS[config.temporal](roi_channels, config.memory_channels, config.fused_channels)
         self.heads = PoseHeads(config.fused_channels * config.roi_size**2, config.head_width, config.num_classes,
                                rotation=config.rotation, tz=config.tz, rotation_form=config.rotation_form,
-                               tz_prior=config.tz_prior)
+                               tz_prior=config.tz_prior, tz_prior_age=config.tz_prior_age)
         self.set_encoder_frozen(config.freeze_encoder)
         #: Optional ``name -> context manager`` called around each stage (``videopose bench`` sets it).
         self.stage_timer: Callable[[str], AbstractContextManager[object]] | None = None
@@ -202,16 +203,20 @@ class VideoPose(nn.Module):
                 )
         with self._stage("temporal"):
             fused, new_memory = self.temporal(features, memory)
-        prior = None
+        prior = estimates = None
         if self.config.tz_prior:
             prior = rois.boxes.new_zeros(rois.boxes.shape[0])
             if state is not None and state.translation is not None:
                 prior = prior_depth(state.translation, state.camera_pose, pose_roi)
+        if self.config.tz_prior_age:
+            known = state is not None and state.estimates is not None
+            estimates = state.estimates.to(prior.dtype) if known else torch.zeros_like(prior)
         with self._stage("heads"):
             reference = roi_reference_depth(cell_depth) if self.config.tz == "roi_depth" else None
-            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, reference, prior)
+            pose = self.heads(fused, rois.class_ids, rois.boxes, K_roi, reference, prior, estimates)
         translation = pose.translation.detach() if self.config.tz_prior else None
-        return pose, TemporalState(new_memory, rois.boxes, pose_roi, translation)
+        made = None if estimates is None else estimates + 1
+        return pose, TemporalState(new_memory, rois.boxes, pose_roi, translation, made)
 
     # --- entry points ----------------------------------------------------------------------
 
