@@ -1,0 +1,180 @@
+"""A training stage's candidates on the validation seeds, scored and judged by the rule that stages
+AL to AO use (`docs/results/stage_al/decision_rule.md`), against the shipped model's figures.
+
+    .venv/bin/python scripts/choose_stage.py --twin temporal --data out/data \\
+        --candidate a=out/scratch/aocand/a_temporal.pt --candidate m2=out/scratch/aocand/m2_temporal.pt \\
+        --reference docs/results/stage_an/chosen_temporal.json --out out/scratch/aocand/temporal
+
+Every set is run as video (`videopose eval --split all --threads 1`, ground-truth boxes), in
+``--lanes`` processes at once; an evaluation whose JSON is already in ``--out`` is not run again,
+so a run that was stopped resumes. The score S is the mean over val15, val35, val16 and val36
+weighted by their sequences, of ADD-S and of ADD. The candidate with the highest S of ADD-S + ADD
+ships if its S is higher than the reference's in both, no set is worse by more than 1 point in
+either, and, for the temporal twin, its ADD-S on val17m (a pushed object) and its mean ADD-S with
+label-head boxes on val15 and val35 are each within 1 point of the reference's. Writes
+``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
+the next stage's reference) and ``table.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from videopose_ros.data.ycb_video import DatasetError, list_sequences, write_every_frame_set
+
+SETS = ("val15", "val35", "val16", "val36")  # scored with ground-truth boxes
+MOVING = "val17m"  # the temporal twin's guard: a pushed object
+LABEL_HEAD = ("val15", "val35")  # the temporal twin's guard: label-head boxes
+TOLERANCE = 1.0  # AUC points a set or a guard may lose
+
+
+@dataclass
+class Figures:
+    """One model's validation figures: ADD-S and ADD per set (GT boxes), the sets' sequences, and
+    for a temporal model the guards (None for the single-frame twin)."""
+
+    sets: dict[str, tuple[float, float]]
+    sequences: dict[str, int]
+    moving: float | None = None
+    label_head: float | None = None
+
+    @classmethod
+    def from_dict(cls, values: dict) -> Figures:
+        return cls({k: tuple(v) for k, v in values["sets"].items()}, dict(values["sequences"]),
+                   values.get("moving"), values.get("label_head"))
+
+
+def score(figures: Figures) -> tuple[float, float]:
+    """S: the sequence-weighted mean of ADD-S and of ADD over ``SETS``."""
+    total = sum(figures.sequences[s] for s in SETS)
+    return tuple(sum(figures.sequences[s] * figures.sets[s][i] for s in SETS) / total for i in (0, 1))
+
+
+def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANCE) -> list[str]:
+    """Why ``candidate`` may not replace ``reference`` (empty: it may)."""
+    reasons = []
+    for metric, mine, theirs in zip(("ADD-S", "ADD"), score(candidate), score(reference), strict=True):
+        if mine <= theirs:
+            reasons.append(f"S {metric} {mine:.2f} is not above {theirs:.2f}")
+    for name in SETS:
+        for metric, mine, theirs in zip(("ADD-S", "ADD"), candidate.sets[name], reference.sets[name], strict=True):
+            if mine < theirs - tolerance:
+                reasons.append(f"{name} {metric} {mine:.2f} is more than {tolerance:g} below {theirs:.2f}")
+    for guard in ("moving", "label_head"):
+        theirs = getattr(reference, guard)
+        if theirs is None:
+            continue
+        mine = getattr(candidate, guard)
+        if mine is None or mine < theirs - tolerance:
+            shown = "missing" if mine is None else f"{mine:.2f}"
+            reasons.append(f"guard {guard} ADD-S {shown} is more than {tolerance:g} below {theirs:.2f}")
+    return reasons
+
+
+def choose(candidates: dict[str, Figures], reference: Figures) -> tuple[str, list[str]]:
+    """The candidate with the highest S of ADD-S + ADD and why it may not ship (empty: it ships)."""
+    best = max(candidates, key=lambda name: sum(score(candidates[name])))
+    return best, failures(candidates[best], reference)
+
+
+def _evaluate(job: tuple[Path, Path, Path, str]) -> None:
+    checkpoint, root, out, boxes = job
+    command = [sys.executable, "-m", "videopose_ros.cli", "eval", "--data", str(root), "--checkpoint", str(checkpoint),
+               "--split", "all", "--threads", "1", "--quiet", "--boxes", boxes, "--json", str(out)]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode:
+        raise RuntimeError(f"{' '.join(command)}: {(done.stderr.strip().splitlines() or ['failed'])[-1]}")
+
+
+def _all_add_s_and_add(path: Path) -> tuple[float, float]:
+    row = json.loads(path.read_text())["ALL"]
+    return row["ADD-S"], row["ADD"]
+
+
+def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool, lanes: int) -> dict[str, Figures]:
+    """Run (or reuse) every evaluation the rule needs and collect each candidate's figures."""
+    sets = SETS + ((MOVING,) if temporal else ())
+    sequences = {}
+    for name in sets:
+        sequences[name] = len(list_sequences(data / name))
+        write_every_frame_set(data / name)
+    jobs, paths = [], {}
+    for name, checkpoint in candidates.items():
+        wanted = [(s, "gt") for s in sets] + ([(s, "predicted") for s in LABEL_HEAD] if temporal else [])
+        for set_name, boxes in wanted:
+            path = out / f"{name}_{set_name}_{boxes}.json"
+            paths[name, set_name, boxes] = path
+            if not path.exists():
+                jobs.append((checkpoint, data / set_name, path, boxes))
+    with ThreadPoolExecutor(max_workers=lanes) as pool:
+        list(pool.map(_evaluate, jobs))
+    figures = {}
+    for name in candidates:
+        moving = label_head = None
+        if temporal:
+            moving = _all_add_s_and_add(paths[name, MOVING, "gt"])[0]
+            label_head = sum(_all_add_s_and_add(paths[name, s, "predicted"])[0] for s in LABEL_HEAD) / len(LABEL_HEAD)
+        figures[name] = Figures({s: _all_add_s_and_add(paths[name, s, "gt"]) for s in SETS},
+                                {s: sequences[s] for s in SETS}, moving, label_head)
+    return figures
+
+
+def table(figures: dict[str, Figures]) -> str:
+    """The validation table, one row a model."""
+    lines = [f"| model | {' | '.join(SETS)} | S | val17m ADD-S | label head, mean ADD-S |",
+             "|---" * (len(SETS) + 4) + "|"]
+    for name, f in figures.items():
+        cells = [f"{f.sets[s][0]:.2f} / {f.sets[s][1]:.2f}" for s in SETS]
+        s_add_s, s_add = score(f)
+        guards = [f"{g:.2f}" if g is not None else "" for g in (f.moving, f.label_head)]
+        lines.append(f"| {name} | {' | '.join(cells)} | {s_add_s:.2f} / {s_add:.2f} | {' | '.join(guards)} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--twin", choices=("temporal", "single"), required=True,
+                        help="temporal: the guards (val17m, label head) apply too")
+    parser.add_argument("--candidate", action="append", required=True, metavar="NAME=CHECKPOINT")
+    parser.add_argument("--reference", required=True, help="the shipped model's figures (a figures.json entry)")
+    parser.add_argument("--data", default="out/data", help="folder holding the validation sets")
+    parser.add_argument("--out", required=True, help="folder for the evaluations, figures.json and table.md")
+    parser.add_argument("--lanes", type=int, default=2, help="evaluations at once, one thread each")
+    args = parser.parse_args(argv)
+    try:
+        candidates = dict(item.split("=", 1) for item in args.candidate)
+    except ValueError:
+        print(f"choose_stage: --candidate wants NAME=CHECKPOINT, got {args.candidate}", file=sys.stderr)
+        return 2
+    for name, checkpoint in candidates.items():
+        if not Path(checkpoint).is_file():
+            print(f"choose_stage: {checkpoint}: no such checkpoint (candidate {name})", file=sys.stderr)
+            return 2
+    try:
+        reference = Figures.from_dict(json.loads(Path(args.reference).read_text()))
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        figures = evaluate({n: Path(c) for n, c in candidates.items()}, Path(args.data), out,
+                           args.twin == "temporal", args.lanes)
+    except (OSError, KeyError, ValueError, DatasetError, RuntimeError) as exc:
+        print(f"choose_stage: {exc}", file=sys.stderr)
+        return 1
+    (out / "figures.json").write_text(json.dumps({n: asdict(f) for n, f in figures.items()}, indent=2) + "\n")
+    text = table({"reference": reference, **figures})
+    best, reasons = choose(figures, reference)
+    verdict = f"chosen: {best}; " + ("it ships" if not reasons else "it does not ship: " + "; ".join(reasons))
+    (out / "table.md").write_text(text + "\n" + verdict + "\n")
+    print(text + "\n" + verdict)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""scripts/choose_stage.py: a stage's validation score, the rule's verdict against the shipped
+model's figures, and the evaluations it runs (and reuses) for them."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from videopose_ros.data.synthetic import SynthConfig, generate_dataset
+from videopose_ros.weights import SINGLE_FRAME, WEIGHTS_DIR
+
+REPO = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("choose_stage", REPO / "scripts" / "choose_stage.py")
+choose_stage = importlib.util.module_from_spec(_spec)
+sys.modules["choose_stage"] = choose_stage  # its dataclasses look their module up there
+_spec.loader.exec_module(choose_stage)
+Figures = choose_stage.Figures
+
+SEQUENCES = {"val15": 8, "val35": 8, "val16": 16, "val36": 16}
+REFERENCE = Figures({"val15": (79.0, 53.0), "val35": (86.0, 59.0), "val16": (82.0, 59.0), "val36": (83.0, 55.0)},
+                    SEQUENCES, moving=82.0, label_head=73.0)
+
+
+def _shifted(by: dict[str, tuple[float, float]], **guards: float) -> Figures:
+    sets = {k: (v[0] + by.get(k, (0, 0))[0], v[1] + by.get(k, (0, 0))[1]) for k, v in REFERENCE.sets.items()}
+    return dataclasses.replace(REFERENCE, sets=sets, **guards)
+
+
+def test_the_score_weighs_each_set_by_its_sequences() -> None:
+    add_s, add = choose_stage.score(REFERENCE)
+    assert add_s == pytest.approx((8 * 79 + 8 * 86 + 16 * 82 + 16 * 83) / 48)
+    assert add == pytest.approx((8 * 53 + 8 * 59 + 16 * 59 + 16 * 55) / 48)
+
+
+def test_a_candidate_better_on_both_scores_within_every_tolerance_ships() -> None:
+    better = _shifted({"val16": (0.6, 0.6), "val15": (-0.9, -0.9)}, moving=81.1, label_head=72.2)
+    assert choose_stage.failures(better, REFERENCE) == []
+
+
+@pytest.mark.parametrize(("candidate", "reason"), [
+    (_shifted({"val16": (1.0, 0.0)}), "S ADD 56.67 is not above 56.67"),
+    (_shifted({"val36": (3.0, 3.0), "val35": (-1.2, 0.0)}), "val35 ADD-S 84.80 is more than 1 below 86.00"),
+    (_shifted({"val36": (1.0, 1.0)}, moving=80.9), "guard moving ADD-S 80.90 is more than 1 below 82.00"),
+    (_shifted({"val36": (1.0, 1.0)}, label_head=None), "guard label_head ADD-S missing is more than 1 below 73.00"),
+])
+def test_each_way_of_failing_the_rule_is_named(candidate: Figures, reason: str) -> None:
+    assert reason in choose_stage.failures(candidate, REFERENCE)
+
+
+def test_the_single_frame_twin_has_no_guards() -> None:
+    reference = dataclasses.replace(REFERENCE, moving=None, label_head=None)
+    assert choose_stage.failures(_shifted({"val36": (1.0, 1.0)}, moving=None, label_head=None), reference) == []
+
+
+def test_the_candidate_with_the_higher_sum_is_chosen_even_where_it_fails() -> None:
+    safe = _shifted({"val16": (0.3, 0.3)})
+    bold = _shifted({"val36": (4.0, 4.0), "val15": (-2.0, 0.0)})
+    chosen, reasons = choose_stage.choose({"safe": safe, "bold": bold}, REFERENCE)
+    assert chosen == "bold" and reasons == ["val15 ADD-S 77.00 is more than 1 below 79.00"]
+
+
+@pytest.fixture(scope="module")
+def validation_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    data = tmp_path_factory.mktemp("data")
+    for seed, name in enumerate((*choose_stage.SETS, choose_stage.MOVING)):
+        sequences = 2 if name == "val16" else 1
+        generate_dataset(data / name, SynthConfig(sequences=sequences, frames=2, seed=seed, width=320, height=240),
+                         progress=False, workers=1)
+    return data
+
+
+def test_the_figures_are_the_evaluations_all_rows_and_a_stopped_run_resumes(validation_sets: Path,
+                                                                           tmp_path: Path) -> None:
+    out = tmp_path / "single"
+    out.mkdir()
+    made = {"ALL": {"ADD-S": 70.0, "ADD": 40.0}}  # as if an earlier run had written it
+    (out / "shipped_val36_gt.json").write_text(json.dumps(made))
+    checkpoint = WEIGHTS_DIR / SINGLE_FRAME
+    figures = choose_stage.evaluate({"shipped": checkpoint}, validation_sets, out, temporal=False, lanes=2)["shipped"]
+    assert figures.sequences == {"val15": 1, "val35": 1, "val16": 2, "val36": 1}
+    assert figures.sets["val36"] == (70.0, 40.0)
+    for name in ("val15", "val35", "val16"):
+        report = json.loads((out / f"shipped_{name}_gt.json").read_text())
+        assert figures.sets[name] == (report["ALL"]["ADD-S"], report["ALL"]["ADD"])
+        assert report["checkpoint"] == str(checkpoint) and report["frames_run"] == 2 * figures.sequences[name]
+
+
+def test_a_run_writes_the_table_the_verdict_and_the_next_references_figures(validation_sets: Path,
+                                                                           tmp_path: Path) -> None:
+    reference = json.loads((REPO / "docs/results/stage_an/chosen_temporal.json").read_text())
+    out = tmp_path / "temporal"
+    out.mkdir()
+    gained = {name: (add_s + 0.5, add + 0.5) for name, (add_s, add) in reference["sets"].items()}
+    gained[choose_stage.MOVING] = (reference["moving"] - 0.5, 60.0)
+    for name, (add_s, add) in gained.items():  # every evaluation done: nothing runs
+        (out / f"a_{name}_gt.json").write_text(json.dumps({"ALL": {"ADD-S": add_s, "ADD": add}}))
+    label_head = json.dumps({"ALL": {"ADD-S": reference["label_head"], "ADD": 1.0}})
+    for name in choose_stage.LABEL_HEAD:
+        (out / f"a_{name}_predicted.json").write_text(label_head)
+    checkpoint = tmp_path / "a.pt"
+    checkpoint.write_bytes(b"")  # present; not read, since its evaluations are there
+    assert choose_stage.main(["--twin", "temporal", "--candidate", f"a={checkpoint}", "--data", str(validation_sets),
+                              "--reference", str(REPO / "docs/results/stage_an/chosen_temporal.json"),
+                              "--out", str(out)]) == 0
+    assert (out / "table.md").read_text().strip().endswith("chosen: a; it ships")
+    again = Figures.from_dict(json.loads((out / "figures.json").read_text())["a"])
+    assert again.sets == {name: gained[name] for name in choose_stage.SETS}
+    assert again.moving == reference["moving"] - 0.5 and again.label_head == reference["label_head"]
+    assert again.sequences == {"val15": 1, "val35": 1, "val16": 2, "val36": 1}
+
+
+def test_a_missing_checkpoint_is_one_line_and_a_non_zero_exit(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    code = choose_stage.main(["--twin", "single", "--candidate", f"a={tmp_path / 'nope.pt'}",
+                              "--reference", str(REPO / "docs/results/stage_an/chosen_single.json"),
+                              "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert capsys.readouterr().err.strip() == f"choose_stage: {tmp_path / 'nope.pt'}: no such checkpoint (candidate a)"
