@@ -5,6 +5,7 @@ memory, and a gate without it warm-starts into one with it unchanged."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,10 @@ from hypothesis import strategies as st
 from videopose_ros.data.shapes import YCB_CLASSES
 from videopose_ros.inference.tracks import TrackMemory
 from videopose_ros.model import ModelConfig, Rois, TemporalState, VideoPose
-from videopose_ros.model.checkpoint import CheckpointError, save_checkpoint, warm_start
+from videopose_ros.model.checkpoint import CheckpointError, load_checkpoint, save_checkpoint, warm_start
 from videopose_ros.model.tz_prior import TzPriorGate
 
+REPO = Path(__file__).resolve().parents[1]
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
                    memory_channels=8, fused_channels=16, head_width=32, tz="box_scale", tz_prior=True)
 AGED = dataclasses.replace(TINY, tz_prior_age=True)
@@ -123,3 +125,20 @@ def test_the_age_needs_the_prior_and_an_aged_checkpoint_needs_an_aged_model(tmp_
     save_checkpoint(path, VideoPose(AGED), YCB_CLASSES)
     with pytest.raises(CheckpointError, match=r"set model\.tz_prior_age=true"):
         warm_start(VideoPose(TINY), path, YCB_CLASSES)
+
+
+def test_the_conversion_script_adds_the_age_without_changing_the_outputs(tmp_path: Path) -> None:
+    spec = importlib.util.spec_from_file_location("add_prior_age", REPO / "scripts" / "add_prior_age.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    torch.manual_seed(0)
+    source = VideoPose(TINY).eval()
+    torch.nn.init.constant_(source.heads.tz_gate.gate.bias, 0.5)
+    save_checkpoint(tmp_path / "in.pt", source, YCB_CLASSES)
+    assert script.main([str(tmp_path / "in.pt"), str(tmp_path / "out.pt")]) == 0
+    aged, classes, _ = load_checkpoint(tmp_path / "out.pt")
+    assert aged.config.tz_prior_age and classes == list(YCB_CLASSES)
+    clip = _clip(3)
+    with torch.no_grad():
+        torch.testing.assert_close(aged.forward_clip(*clip).translation, source.forward_clip(*clip).translation)
+    assert script.main([str(tmp_path / "out.pt"), str(tmp_path / "again.pt")]) == 2  # already has it
