@@ -97,6 +97,10 @@ if [ "$level" -ge 11 ]; then
   synth_once $data/val16 --sequences 16 --frames 60 --seed 16
   synth_once $data/val36 --sequences 16 --frames 60 --seed 36 $hard
 fi
+if [ "$level" -ge 12 ]; then
+  # and the temporal twin's guard since AL: a pushed object in each sequence (docs/results/stage_aj/)
+  synth_once $data/val17m --sequences 8 --frames 60 --seed 17 --moving-object
+fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
   # from the shipped single-frame weights; its encoder and decoders then go to both twins, so the
