@@ -13,7 +13,7 @@ ships if its S is higher than the reference's in both, no set is worse by more t
 either, and, for the temporal twin, its ADD-S on val17m (a pushed object) and its mean ADD-S with
 label-head boxes on val15 and val35 are each within 1 point of the reference's. Writes
 ``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
-the next stage's reference) and ``table.md``.
+the next stage's reference), ``table.md`` and ``verdict.json`` (what scripts/ship_stage.py reads).
 """
 
 from __future__ import annotations
@@ -172,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     best, reasons = choose(figures, reference)
     verdict = f"chosen: {best}; " + ("it ships" if not reasons else "it does not ship: " + "; ".join(reasons))
     (out / "table.md").write_text(text + "\n" + verdict + "\n")
+    (out / "verdict.json").write_text(json.dumps({"twin": args.twin, "chosen": best, "checkpoint": candidates[best],
+                                                  "ships": not reasons, "reasons": reasons}, indent=2) + "\n")
     print(text + "\n" + verdict)
     return 0
 

@@ -108,6 +108,9 @@ def test_a_run_writes_the_table_the_verdict_and_the_next_references_figures(vali
                               "--reference", str(REPO / "docs/results/stage_an/chosen_temporal.json"),
                               "--out", str(out)]) == 0
     assert (out / "table.md").read_text().strip().endswith("chosen: a; it ships")
+    assert json.loads((out / "verdict.json").read_text()) == {"twin": "temporal", "chosen": "a",
+                                                              "checkpoint": str(checkpoint), "ships": True,
+                                                              "reasons": []}
     again = Figures.from_dict(json.loads((out / "figures.json").read_text())["a"])
     assert again.sets == {name: gained[name] for name in choose_stage.SETS}
     assert again.moving == reference["moving"] - 0.5 and again.label_head == reference["label_head"]
