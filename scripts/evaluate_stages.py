@@ -38,6 +38,7 @@ def main() -> None:
     parser.add_argument("--checkpoint", help="default: the shipped temporal model")
     parser.add_argument("--out", default="docs/results/stages")
     parser.add_argument("--models", nargs="+", choices=["trained", "baseline"], default=["trained", "baseline"])
+    parser.add_argument("--name", help="output file stem (default: stages, or stages_<models> for a subset)")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,7 +68,7 @@ def main() -> None:
                                  f"{row['ADD-S']:.1f} | {row['<2cm']:.1f} | {report.get('rotation_median_deg', 0):.0f} "
                                  f"| {report.get('translation_median_cm', 0):.2f} |")
                     print(lines[-1], flush=True)
-    name = "stages" if wanted == set(models) else "stages_" + "_".join(sorted(wanted))
+    name = args.name or ("stages" if wanted == set(models) else "stages_" + "_".join(sorted(wanted)))
     (out / f"{name}.json").write_text(json.dumps({"checkpoint": str(checkpoint), "reports": reports}, indent=2))
     (out / f"{name}.md").write_text("\n".join(lines) + "\n")
 

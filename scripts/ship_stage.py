@@ -10,9 +10,9 @@ package's weights and its validation figures become ``docs/results/stage_<stage>
 the next stage's reference. Then, with both twins as they now ship, in the order stage AN's
 ``test_record.md`` names: the regression baselines (``update_baselines.py``), and in two lanes of
 one thread ``evaluate_twins.py`` on test13 / test14 (``docs/results/object``), ``videopose eval`` on
-test_hard33 / 34 (``--keep``), ``evaluate_stages.py --models trained`` (``docs/results/stages``) and
-``tz_gate_shares.py`` on val15 with both box sources (``docs/results/stage_<stage>``). Test seeds
-see the new models only here, after the decision.
+test_hard33 / 34 (``--keep``), ``evaluate_stages.py --models trained`` (the README's
+``docs/results/stages/stages_shipped.*``) and ``tz_gate_shares.py`` on val15 with both box sources
+(``docs/results/stage_<stage>``). Test seeds see the new models only here, after the decision.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def record_lanes(weights: Path, data: Path, keep: Path, results: Path, docs: Pat
              "--split", "all", "--threads", "1", "--quiet", "--json", str(keep / f"{name}_{twin}.json")]
             for name in HARD_SETS for twin, checkpoint in (("temporal", temporal), ("single", single))]
     stages = [py, str(scripts / "evaluate_stages.py"), *(str(data / s) for s in TWIN_SETS), "--checkpoint",
-              str(temporal), "--models", "trained", "--out", str(docs / "stages")]
+              str(temporal), "--models", "trained", "--out", str(docs / "stages"), "--name", "stages_shipped"]
     shares = [[py, str(scripts / "tz_gate_shares.py"), "--data", str(data / GATE_SET), "--checkpoint", str(temporal),
                "--boxes", boxes, "--quiet", "--json", str(results / f"gate_shares_{GATE_SET}_{boxes}.json")]
               for boxes in ("gt", "predicted")]

@@ -87,6 +87,10 @@ def test_only_the_shipping_twin_is_replaced_and_the_records_run_on_the_new_weigh
     evaluated = {(Path(c[c.index("--data") + 1]).name, Path(c[c.index("--checkpoint") + 1]).name)
                  for c in commands if "eval" in c}
     assert evaluated == {(s, w) for s in ship_stage.HARD_SETS for w in (ship_stage.TEMPORAL, ship_stage.SINGLE_FRAME)}
+    stages = next(c for c in commands if c[1].endswith("evaluate_stages.py"))
+    assert stages[stages.index("--checkpoint") + 1] == str(weights / ship_stage.TEMPORAL)
+    assert (stages[stages.index("--out") + 1], stages[stages.index("--name") + 1]) == (
+        str(tree["docs"] / "stages"), "stages_shipped")  # the record the README cites
     shares = [c for c in commands if c[1].endswith("tz_gate_shares.py")]
     assert sorted(c[c.index("--boxes") + 1] for c in shares) == ["gt", "predicted"]
     for name in (*ship_stage.HARD_SETS, ship_stage.GATE_SET):  # the sets are run whole
