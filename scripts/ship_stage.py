@@ -66,8 +66,15 @@ def install(verdict: dict, weights: Path, keep: Path, results: Path) -> Path:
     return target
 
 
+def _in_repo(path: Path) -> Path:
+    """A path inside the repository relative to it (the records run there and print the paths they read)."""
+    resolved = path.resolve()
+    return resolved.relative_to(REPO) if resolved.is_relative_to(REPO) else path
+
+
 def record_lanes(weights: Path, data: Path, keep: Path, results: Path, docs: Path) -> list[list[list[str]]]:
     """The test-seed records, as two lanes of commands each run in order."""
+    weights, data, keep, results, docs = map(_in_repo, (weights, data, keep, results, docs))
     py, scripts = sys.executable, REPO / "scripts"
     temporal, single = weights / TEMPORAL, weights / SINGLE_FRAME
     twins = [py, str(scripts / "evaluate_twins.py"), "--temporal", str(temporal), "--single", str(single),

@@ -122,3 +122,13 @@ def test_a_decision_it_cannot_ship_from_changes_nothing(tree: dict, data: Path, 
 def test_a_folder_that_is_not_a_decision_is_named(tree: dict, data: Path, capsys: pytest.CaptureFixture) -> None:
     assert _main(tree, data, tree["root"]) == 1
     assert f"{tree['root']}: not a choose_stage.py decision" in capsys.readouterr().err
+
+
+def test_the_records_name_the_repositorys_files_by_their_repository_paths(tmp_path: Path) -> None:
+    lanes = ship_stage.record_lanes(REPO / "videopose_ros/weights", REPO / "out/data", tmp_path / "keep",
+                                    REPO / "docs/results/stage_xx", REPO / "docs/results")
+    twins = lanes[0][0]
+    assert twins[twins.index("--temporal") + 1] == f"videopose_ros/weights/{ship_stage.TEMPORAL}"
+    assert twins[twins.index("--out") + 1] == "docs/results/object"
+    hard = lanes[1][0]
+    assert hard[hard.index("--json") + 1].startswith(str(tmp_path))  # outside the repository: unchanged
