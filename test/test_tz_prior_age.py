@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
@@ -142,3 +143,31 @@ def test_the_conversion_script_adds_the_age_without_changing_the_outputs(tmp_pat
     with torch.no_grad():
         torch.testing.assert_close(aged.forward_clip(*clip).translation, source.forward_clip(*clip).translation)
     assert script.main([str(tmp_path / "out.pt"), str(tmp_path / "again.pt")]) == 2  # already has it
+
+
+def test_the_gate_report_reads_the_weights_and_the_shares_by_age(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    spec = importlib.util.spec_from_file_location("tz_gate_weights", REPO / "scripts" / "tz_gate_weights.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    model = VideoPose(AGED).eval()
+    with torch.no_grad():
+        weight = model.heads.tz_gate.gate.weight
+        weight.normal_(std=0.1)
+        weight[0, -3:] = torch.tensor([-0.9, -0.4, 1.5])  # gap, |gap|, age
+        model.heads.tz_gate.gate.bias.fill_(0.3)
+    save_checkpoint(tmp_path / "aged.pt", model, YCB_CLASSES)
+    save_checkpoint(tmp_path / "ageless.pt", VideoPose(TINY), YCB_CLASSES)
+    paths = [str(tmp_path / "aged.pt"), str(tmp_path / "ageless.pt")]
+    assert script.main([*paths, "--json", str(tmp_path / "g.json")]) == 0
+    aged, ageless = json.loads((tmp_path / "g.json").read_text())
+    assert (aged["gap"], aged["abs_gap"], aged["age"]) == pytest.approx((-0.9, -0.4, 1.5))
+    assert aged["hidden_mean_abs"] == pytest.approx(float(weight[0, :-3].abs().mean()))
+    for n, share in aged["shares"].items():  # d = 0 and h = 0 leave the bias and the age
+        assert share == pytest.approx(_sigmoid(0.3 + 1.5 / int(n)), abs=1e-4)
+    assert "age" not in ageless  # a fresh gate: the same share at every age, its starting one
+    assert list(ageless["shares"].values()) == pytest.approx([_sigmoid(-3.0)] * 4, abs=1e-4)
+    assert "n=15" in capsys.readouterr().out
+    no_prior = VideoPose(dataclasses.replace(TINY, tz_prior=False))
+    save_checkpoint(tmp_path / "none.pt", no_prior, YCB_CLASSES)
+    assert script.main([str(tmp_path / "none.pt")]) == 2
+    assert "model.tz_prior is off" in capsys.readouterr().err
