@@ -161,7 +161,7 @@ def test_the_gate_report_reads_the_weights_and_the_shares_by_age(tmp_path: Path,
     assert script.main([*paths, "--json", str(tmp_path / "g.json")]) == 0
     aged, ageless = json.loads((tmp_path / "g.json").read_text())
     assert (aged["gap"], aged["abs_gap"], aged["age"]) == pytest.approx((-0.9, -0.4, 1.5))
-    assert aged["hidden_mean_abs"] == pytest.approx(float(weight[0, :-3].abs().mean()))
+    assert aged["hidden_mean_abs"] == pytest.approx(float(weight.detach()[0, :-3].abs().mean()))
     for n, share in aged["shares"].items():  # d = 0 and h = 0 leave the bias and the age
         assert share == pytest.approx(_sigmoid(0.3 + 1.5 / int(n)), abs=1e-4)
     assert "age" not in ageless  # a fresh gate: the same share at every age, its starting one
