@@ -14,14 +14,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from videopose_ros.errors import CheckpointError
 from videopose_ros.model import VideoPose
-from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint, warm_start
+from videopose_ros.model.checkpoint import load_tz_prior_checkpoint, save_checkpoint, warm_start
 
 
 def add_prior_age(source: Path, target: Path, half: bool) -> None:
     """``source`` (a model with ``tz_prior``) into ``target`` with ``tz_prior_age`` on."""
-    model, classes, _ = load_checkpoint(source)
-    if not model.config.tz_prior:
-        raise CheckpointError(f"{source}: the model has no Tz prior (model.tz_prior is off)")
+    model, classes, _ = load_tz_prior_checkpoint(source)
     if model.config.tz_prior_age:
         raise CheckpointError(f"{source}: its gate reads the prior's age already")
     aged = VideoPose(dataclasses.replace(model.config, tz_prior_age=True))

@@ -14,14 +14,12 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from videopose_ros.errors import CheckpointError
-from videopose_ros.model.checkpoint import load_checkpoint, save_checkpoint
+from videopose_ros.model.checkpoint import load_tz_prior_checkpoint, save_checkpoint
 
 
 def shift_gate(source: Path, target: Path, by: float, half: bool) -> float:
     """Raise the gate's bias of ``source`` by ``by`` into ``target``; returns the new bias."""
-    model, classes, _ = load_checkpoint(source)
-    if model.heads.tz_gate is None:
-        raise CheckpointError(f"{source}: the model has no Tz prior (model.tz_prior is off)")
+    model, classes, _ = load_tz_prior_checkpoint(source)
     with torch.no_grad():
         model.heads.tz_gate.gate.bias += by
     save_checkpoint(target, model, classes, half=half)

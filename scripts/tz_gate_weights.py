@@ -16,17 +16,14 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from videopose_ros.errors import CheckpointError
-from videopose_ros.model.checkpoint import load_checkpoint
+from videopose_ros.model.checkpoint import load_tz_prior_checkpoint
 
 AGES = (1, 2, 5, 15)  # estimates behind the prior
 
 
 def gate_weights(checkpoint: Path) -> dict:
     """The gate's parameters of ``checkpoint`` and the shares at ``AGES`` (module docstring)."""
-    model, _, _ = load_checkpoint(checkpoint)
-    gate = model.heads.tz_gate
-    if gate is None:
-        raise CheckpointError(f"{checkpoint}: the model has no Tz prior (model.tz_prior is off)")
+    gate = load_tz_prior_checkpoint(checkpoint)[0].heads.tz_gate
     weight = gate.gate.weight.detach().float()[0]
     hidden = weight.numel() - 2 - int(gate.reads_age)
     report = {"checkpoint": str(checkpoint), "bias": float(gate.gate.bias.detach()[0]),
