@@ -95,7 +95,6 @@ def load_checkpoint(
     return model.eval(), classes, dict(payload.get("extra", {}))
 
 
-
 def load_tz_prior_checkpoint(path: str | Path) -> tuple[VideoPose, list[str], dict]:
     """``load_checkpoint`` for the tools that read or change the Tz prior's gate: a model without
     the prior (``model.tz_prior`` off) is refused."""
@@ -103,6 +102,7 @@ def load_tz_prior_checkpoint(path: str | Path) -> tuple[VideoPose, list[str], di
     if model.heads.tz_gate is None:
         raise CheckpointError(f"{path}: the model has no Tz prior (model.tz_prior is off)")
     return model, classes, extra
+
 
 #: The dense stage's modules (encoder, feature fusion, depth and label decoders): what a run that
 #: trained only the per-pixel outputs hands to the pose models (``schedule.init_dense_from``).
