@@ -6,6 +6,8 @@ import math
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from videopose_ros import losses as L
@@ -117,3 +119,40 @@ def test_translation_loss_is_the_mean_l1_distance() -> None:
     gt = torch.tensor([[0.0, 0.0, 1.2], [0.0, -0.1, 0.5]])
     torch.testing.assert_close(L.translation_loss(est, gt), torch.tensor((0.1 + 0.2 + 0.1) / 2))
     assert L.translation_loss(est[:0], gt[:0]).item() == 0.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(counts=st.lists(st.integers(0, 3), min_size=1, max_size=6), seed=st.integers(0, 2**16))
+def test_object_weights_count_each_object_as_if_it_were_repeated(counts: list[int], seed: int) -> None:
+    """Integer weights w: every per-object term equals the unweighted term over a batch in which
+    each object appears w times (a second computation, not the weighted formula)."""
+    if not any(counts):
+        counts[0] = 1
+    g = torch.Generator().manual_seed(seed)
+    R = len(counts)
+    q_est, q_gt = torch.randn(R, 4, generator=g), torch.nn.functional.normalize(torch.randn(R, 4, generator=g), dim=1)
+    t_gt = torch.rand(R, 3, generator=g) + torch.tensor([0.0, 0.0, 0.3])
+    t_est = t_gt + 0.05 * torch.randn(R, 3, generator=g)
+    points = torch.randn(R, 20, 3, generator=g) * 0.05
+    symmetric = torch.rand(R, generator=g) < 0.5
+    center_est, center_gt = torch.rand(R, 2, generator=g) * 100, torch.rand(R, 2, generator=g) * 100
+    side = torch.rand(R, generator=g) * 50 + 10
+    args = (q_est, t_est, q_gt, t_gt, points, symmetric, center_est, center_gt, side)
+    repeat = torch.repeat_interleave(torch.arange(R), torch.tensor(counts))
+
+    def terms(values: tuple[torch.Tensor, ...], weights: torch.Tensor | None) -> L.LossTerms:
+        q_e, t_e, q_g, t_g, pts, sym, c_e, c_g, s = values
+        return L.videopose_loss(None, torch.zeros(1, 2, 2), None, torch.zeros(1, 2, 2), q_e, t_e, q_g, t_g, pts, sym,
+                                c_e, c_g, s, weights=weights)
+
+    weighted = terms(args, torch.tensor(counts, dtype=torch.float32)).as_floats()
+    repeated = terms(tuple(a[repeat] for a in args), None).as_floats()
+    assert weighted == pytest.approx(repeated, rel=1e-5, abs=1e-7)
+
+
+def test_equal_object_weights_change_nothing() -> None:
+    est = torch.tensor([[0.1, 0.0, 1.0], [0.0, 0.0, 0.5], [0.2, 0.1, 0.7]])
+    gt = torch.tensor([[0.0, 0.0, 1.2], [0.0, -0.1, 0.5], [0.0, 0.0, 0.7]])
+    plain = L.translation_loss(est, gt).item()
+    assert L.translation_loss(est, gt, torch.full((3,), 4.0)).item() == pytest.approx(plain)
+    assert L.translation_loss(est[:0], gt[:0], torch.ones(0)).item() == 0.0

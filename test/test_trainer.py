@@ -81,6 +81,21 @@ def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:
         apply_overrides(base, ["feature_dropout=0.3", "temporal=none"])
     with pytest.raises(ValueError, match=r"must be in \[0, 1\)"):
         apply_overrides(base, ["feature_dropout=1"])
+    assert apply_overrides(base, ["loss.first_frame=4"]).loss.first_frame == 4.0
+    with pytest.raises(ValueError, match="first frame: it must be > 0"):
+        apply_overrides(base, ["first_frame=0"])
+
+
+def test_first_frame_weight_reaches_the_training(synthetic_root: Path, tmp_path: Path) -> None:
+    """``loss.first_frame`` changes what the steps learn; the log's terms are the weighted ones."""
+    train(tiny_config(synthetic_root, max_steps=2), tmp_path / "plain", progress=False)
+    heavy = apply_overrides(tiny_config(synthetic_root, max_steps=2), ["loss.first_frame=4"])
+    train(heavy, tmp_path / "heavy", progress=False)
+    plain_weights, heavy_weights = _weights(tmp_path / "plain" / LAST), _weights(tmp_path / "heavy" / LAST)
+    assert any(not torch.equal(plain_weights[k], heavy_weights[k]) for k in plain_weights)
+    first = [json.loads((tmp_path / run / LOG).read_text().splitlines()[0]) for run in ("plain", "heavy")]
+    assert first[0]["depth"] == pytest.approx(first[1]["depth"])  # same clip, same start: per-pixel terms agree
+    assert first[0]["pose"] != pytest.approx(first[1]["pose"], rel=1e-6, abs=0)
 
 
 @pytest.mark.parametrize("dropout", [0.0, 0.5])

@@ -130,3 +130,25 @@ def test_object_branch_model_learns_rotation_and_depth_of_one_scene(tmp_path) ->
     assert asymmetric.sum() >= 10
     assert rotation[asymmetric].median() < 10.0, rotation[asymmetric].median()
     assert tz.median() < 0.01, tz.median()
+
+
+def test_first_frame_weight_moves_the_object_terms_towards_the_first_frame_alone(one_clip) -> None:
+    """The clip's first frame has no history, so its outputs are those of a one-frame clip: with a
+    very large first-frame weight the per-object terms become that clip's; the per-pixel terms and
+    a weight of 1 stay as they are."""
+    batch, points, symmetric = one_clip
+    torch.manual_seed(0)
+    model = VideoPose(TINY).eval()
+    per_frame = ("frames", "depth", "label", "camera_poses", "boxes", "poses", "quaternions")
+    first = {k: v[:, :1] if k in per_frame else v for k, v in batch.items()}
+    with torch.no_grad():
+        plain = clip_loss(model, batch, points, symmetric).as_floats()
+        same = clip_loss(model, batch, points, symmetric, first_frame_weight=1.0).as_floats()
+        heavy = clip_loss(model, batch, points, symmetric, first_frame_weight=1e6).as_floats()
+        alone = clip_loss(model, first, points, symmetric).as_floats()
+    assert same == plain
+    for name in ("depth", "label"):
+        assert heavy[name] == pytest.approx(plain[name])
+    for name in ("pose", "reg", "inner_prod", "translation", "rotation_points", "log_tz", "center"):
+        assert heavy[name] == pytest.approx(alone[name], rel=1e-4, abs=1e-8), name
+        assert heavy[name] != pytest.approx(plain[name], rel=1e-6, abs=0), name

@@ -20,6 +20,9 @@ learn without the larger of them swamping the other in the shared layers (measur
 - L_log_tz: mean |log(Tz~ / Tz)|, scale-free depth;
 - L_center: mean L1 distance of the predicted centre pixel from the projected true centre, in
   units of the box's longer side.
+
+Every per-object term may weigh its objects (``weights`` (R,)): a weighted mean, so that a clip's
+first frame, which has no history behind it, can count more (``LossWeights.first_frame``).
 """
 
 from __future__ import annotations
@@ -32,9 +35,14 @@ from torch.nn import functional as F
 from videopose_ros.geometry import quat_to_matrix
 
 
-def _mean(values: torch.Tensor) -> torch.Tensor:
-    """Mean of ``values``; 0 (still part of the graph) when there are none, e.g. a clip without objects."""
-    return values.mean() if values.numel() else values.sum() * 0.0
+def _mean(values: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean of ``values``, weighted by ``weights`` (same shape) if given; 0 (still part of the
+    graph) when there are none, e.g. a clip without objects."""
+    if not values.numel():
+        return values.sum() * 0.0
+    if weights is None:
+        return values.mean()
+    return (values * weights).sum() / weights.sum().clamp(min=1e-12)
 
 
 def depth_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -61,6 +69,7 @@ def pose_loss(
     t_gt: torch.Tensor,
     points: torch.Tensor,
     symmetric: torch.Tensor,
+    weights: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Mean over objects of the mean squared model-point distance (m^2); ``symmetric`` (R,) bool
     selects the closest-point form. ``points`` (R, M, 3) are each object's model points."""
@@ -71,22 +80,22 @@ def pose_loss(
         sym = symmetric.bool()
         closest = torch.cdist(gt[sym], est[sym]).pow(2).min(dim=-1).values.mean(-1)
         matched = matched.masked_scatter(sym, closest)
-    return _mean(matched)
+    return _mean(matched, weights)
 
 
-def quaternion_norm_loss(q_est: torch.Tensor) -> torch.Tensor:
+def quaternion_norm_loss(q_est: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     """L_reg = mean |1 - ||q~|| |."""
-    return _mean((1.0 - q_est.norm(dim=-1)).abs())
+    return _mean((1.0 - q_est.norm(dim=-1)).abs(), weights)
 
 
-def inner_product_loss(q_est: torch.Tensor, q_gt: torch.Tensor) -> torch.Tensor:
+def inner_product_loss(q_est: torch.Tensor, q_gt: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     """L_inner_prod = mean (1 - |<q~ / ||q~||, q>|)."""
     unit = q_est / q_est.norm(dim=-1, keepdim=True).clamp(min=1e-8)
-    return _mean(1.0 - (unit * q_gt).sum(-1).abs())
+    return _mean(1.0 - (unit * q_gt).sum(-1).abs(), weights)
 
 
 def rotation_points_loss(q_est: torch.Tensor, q_gt: torch.Tensor, points: torch.Tensor,
-                         symmetric: torch.Tensor) -> torch.Tensor:
+                         symmetric: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     """Mean over objects of the mean distance (m) of model points (R, M, 3) under the estimated and
     the true rotation, translation left out; nearest-point distance for ``symmetric`` (R,) rows."""
     est = points @ quat_to_matrix(q_est).transpose(-1, -2)
@@ -96,23 +105,25 @@ def rotation_points_loss(q_est: torch.Tensor, q_gt: torch.Tensor, points: torch.
         sym = symmetric.bool()
         closest = torch.cdist(gt[sym], est[sym]).min(dim=-1).values.mean(-1)
         matched = matched.masked_scatter(sym, closest)
-    return _mean(matched)
+    return _mean(matched, weights)
 
 
-def log_tz_loss(tz_est: torch.Tensor, tz_gt: torch.Tensor) -> torch.Tensor:
+def log_tz_loss(tz_est: torch.Tensor, tz_gt: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     """Mean |log(Tz~ / Tz)| over objects (true depths at or below 1 mm are left out)."""
     valid = tz_gt > 1e-3
-    return _mean((torch.log(tz_est[valid].clamp(min=1e-4)) - torch.log(tz_gt[valid])).abs())
+    return _mean((torch.log(tz_est[valid].clamp(min=1e-4)) - torch.log(tz_gt[valid])).abs(),
+                 None if weights is None else weights[valid])
 
 
-def center_loss(center_est: torch.Tensor, center_gt: torch.Tensor, box_side: torch.Tensor) -> torch.Tensor:
+def center_loss(center_est: torch.Tensor, center_gt: torch.Tensor, box_side: torch.Tensor,
+                weights: torch.Tensor | None = None) -> torch.Tensor:
     """Mean L1 pixel distance of centres (R, 2), in units of each box's side (R,)."""
-    return _mean((center_est - center_gt).abs().sum(-1) / box_side.clamp(min=1.0))
+    return _mean((center_est - center_gt).abs().sum(-1) / box_side.clamp(min=1.0), weights)
 
 
-def translation_loss(t_est: torch.Tensor, t_gt: torch.Tensor) -> torch.Tensor:
+def translation_loss(t_est: torch.Tensor, t_gt: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
     """Mean over objects of the L1 distance of the translations (m)."""
-    return _mean((t_est - t_gt).abs().sum(-1))
+    return _mean((t_est - t_gt).abs().sum(-1), weights)
 
 
 @dataclass(frozen=True)
@@ -126,6 +137,9 @@ class LossWeights:
     rotation_points: float = 0.0  # nor these three
     log_tz: float = 0.0
     center: float = 0.0
+    # not a term: how much a clip's first frame (no history behind it) weighs in the per-object
+    # terms, against 1 for every later frame
+    first_frame: float = 1.0
 
 
 @dataclass
@@ -161,18 +175,20 @@ def videopose_loss(
     center_est: torch.Tensor,
     center_gt: torch.Tensor,
     box_side: torch.Tensor,
+    weights: torch.Tensor | None = None,
 ) -> LossTerms:
-    """All terms; pose arguments are flat over the valid objects (R, ...). ``depth_pred`` or
-    ``label_logits`` None (training the object branch alone): that term is 0."""
+    """All terms; pose arguments are flat over the valid objects (R, ...), ``weights`` (R,) each
+    object's weight in the per-object terms (None: all equal). ``depth_pred`` or ``label_logits``
+    None (training the object branch alone): that term is 0."""
     zero = q_est.sum() * 0.0
     return LossTerms(
         depth=zero if depth_pred is None else depth_loss(depth_pred, depth_gt),
         label=zero if label_logits is None else label_loss(label_logits, label_gt),
-        pose=pose_loss(q_est, t_est, q_gt, t_gt, points, symmetric),
-        reg=quaternion_norm_loss(q_est),
-        inner_prod=inner_product_loss(q_est, q_gt),
-        translation=translation_loss(t_est, t_gt),
-        rotation_points=rotation_points_loss(q_est, q_gt, points, symmetric),
-        log_tz=log_tz_loss(t_est[:, 2], t_gt[:, 2]),
-        center=center_loss(center_est, center_gt, box_side),
+        pose=pose_loss(q_est, t_est, q_gt, t_gt, points, symmetric, weights),
+        reg=quaternion_norm_loss(q_est, weights),
+        inner_prod=inner_product_loss(q_est, q_gt, weights),
+        translation=translation_loss(t_est, t_gt, weights),
+        rotation_points=rotation_points_loss(q_est, q_gt, points, symmetric, weights),
+        log_tz=log_tz_loss(t_est[:, 2], t_gt[:, 2], weights),
+        center=center_loss(center_est, center_gt, box_side, weights),
     )

@@ -45,12 +45,14 @@ def clip_loss(
     dense: bool = True,
     bf16: bool = False,
     roi_keep: torch.Tensor | None = None,
+    first_frame_weight: float = 1.0,
 ) -> LossTerms:
     """Forward a batch of clips (from ``YCBVideoClips``, collated) and compute the loss terms over
     all frames and all valid objects. ``dense=False``: the object-branch stage (no encoder or
     decoders; the memory is warped with the true depth; no depth or label loss). ``bf16``: the
     forward pass under bfloat16 autocast (float32 weights, optimiser and loss). ``roi_keep``
-    (B, T, N): which objects' features reach the temporal block per frame (``feature_dropout_mask``)."""
+    (B, T, N): which objects' features reach the temporal block per frame (``feature_dropout_mask``).
+    ``first_frame_weight``: the weight of each clip's first frame in the per-object terms (1: equal)."""
     frames = batch["frames"]
     dtype = frames.dtype
     K = batch["K"].to(dtype)
@@ -66,6 +68,11 @@ def clip_loss(
     t_gt = batch["poses"][..., :3, 3].to(dtype)[valid]
     boxes = batch["boxes"].to(dtype)[valid]
     center_gt = project(t_gt[:, None, :], K[:, None, None].expand(B, T, N, 3, 3)[valid])[:, 0]
+    weights = None
+    if first_frame_weight != 1.0:
+        frame_weights = torch.ones(T, dtype=dtype, device=frames.device)
+        frame_weights[0] = first_frame_weight
+        weights = frame_weights[None, :, None].expand(B, T, N)[valid]
     return videopose_loss(
         depth_pred=None if out.depth is None else out.depth.flatten(0, 1),
         depth_gt=batch["depth"].flatten(0, 1),
@@ -80,6 +87,7 @@ def clip_loss(
         center_est=out.center[valid],
         center_gt=center_gt,
         box_side=(boxes[:, 2:] - boxes[:, :2]).amax(dim=-1),
+        weights=weights,
     )
 
 

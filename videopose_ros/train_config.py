@@ -83,6 +83,9 @@ class TrainConfig:
         if self.schedule.gate_lr is not None and self.schedule.gate_lr < 0:
             raise ValueError(f"schedule.gate_lr is a learning rate (0 holds the gate): it must be >= 0, got "
                              f"{self.schedule.gate_lr}")
+        if self.loss.first_frame <= 0:
+            raise ValueError(f"loss.first_frame is the weight of a clip's first frame: it must be > 0, got "
+                             f"{self.loss.first_frame}")
         if self.schedule.feature_dropout and self.model.temporal == "none":
             raise ValueError("schedule.feature_dropout needs a temporal block with memory (model.temporal is none)")
 

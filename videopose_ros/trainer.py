@@ -283,7 +283,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
                     keep = feature_dropout_mask(batch["boxes"].shape[:3], sched.feature_dropout,
                                                 seed=sched.seed * 2**32 + run.step).to(device)
                 terms = clip_loss(trained, batch, points, symmetric, dense=sched.dense, bf16=sched.bf16,
-                                  roi_keep=keep)
+                                  roi_keep=keep, first_frame_weight=config.loss.first_frame)
                 loss = terms.total(config.loss)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
