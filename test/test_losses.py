@@ -85,12 +85,14 @@ def test_quaternion_regulariser_and_inner_product() -> None:
 
 
 def test_total_is_the_weighted_sum() -> None:
-    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0)))
+    terms = L.LossTerms(*(torch.tensor(v) for v in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0)))
     assert terms.total().item() == 15.0  # the paper's five terms; the others weigh 0 by default
     assert terms.total(L.LossWeights(depth=0.0, pose=10.0, translation=0.5)).item() == 2 + 30 + 4 + 5 + 3
     weights = L.LossWeights(depth=0.0, label=0.0, pose=0.0, reg=0.0, inner_prod=0.0, rotation_points=1.0,
                             log_tz=0.2, center=0.1)
     assert terms.total(weights).item() == pytest.approx(7 + 0.2 * 8 + 0.1 * 9)
+    assert terms.total(L.LossWeights(depth=0.0, label=0.0, pose=0.0, reg=0.0, inner_prod=0.0,
+                                     own_log_tz=0.5)).item() == 5.0
     assert terms.as_floats()["inner_prod"] == 5.0 and terms.as_floats()["translation"] == 6.0
 
 
@@ -156,3 +158,18 @@ def test_equal_object_weights_change_nothing() -> None:
     plain = L.translation_loss(est, gt).item()
     assert L.translation_loss(est, gt, torch.full((3,), 4.0)).item() == pytest.approx(plain)
     assert L.translation_loss(est[:0], gt[:0], torch.ones(0)).item() == 0.0
+
+
+def test_own_tz_term_scores_the_tz_before_the_blend_and_is_log_tz_without_one() -> None:
+    """``own_tz_est`` given: L_own_log_tz is mean |log(own / Tz)| whatever the blended Tz; not
+    given (no prior blended in): it is L_log_tz of the translation's Tz."""
+    t_gt = torch.tensor([[0.0, 0.0, 1.0], [0.1, 0.0, 0.5]])
+    t_est = t_gt * torch.tensor([1.0, 1.0, 1.2])
+    own = torch.tensor([0.8, 0.5])
+    args = (None, torch.zeros(1, 2, 2), None, torch.zeros(1, 2, 2), torch.tensor([[1.0, 0, 0, 0]] * 2), t_est,
+            torch.tensor([[1.0, 0, 0, 0]] * 2), t_gt, torch.zeros(2, 4, 3), torch.zeros(2, dtype=torch.bool),
+            torch.zeros(2, 2), torch.zeros(2, 2), torch.ones(2))
+    given_own = L.videopose_loss(*args, own_tz_est=own)
+    assert given_own.own_log_tz.item() == pytest.approx(abs(math.log(0.8)) / 2)
+    assert given_own.log_tz.item() == pytest.approx(math.log(1.2))
+    assert L.videopose_loss(*args).own_log_tz.item() == pytest.approx(math.log(1.2))

@@ -82,6 +82,7 @@ def test_overrides_reach_their_section_and_bad_ones_are_refused() -> None:
     with pytest.raises(ValueError, match=r"must be in \[0, 1\)"):
         apply_overrides(base, ["feature_dropout=1"])
     assert apply_overrides(base, ["loss.first_frame=4"]).loss.first_frame == 4.0
+    assert apply_overrides(base, ["loss.own_log_tz=0.2"]).loss.own_log_tz == 0.2
     with pytest.raises(ValueError, match="first frame: it must be > 0"):
         apply_overrides(base, ["first_frame=0"])
 

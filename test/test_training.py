@@ -152,3 +152,22 @@ def test_first_frame_weight_moves_the_object_terms_towards_the_first_frame_alone
     for name in ("pose", "reg", "inner_prod", "translation", "rotation_points", "log_tz", "center"):
         assert heavy[name] == pytest.approx(alone[name], rel=1e-4, abs=1e-8), name
         assert heavy[name] != pytest.approx(plain[name], rel=1e-6, abs=0), name
+
+
+def test_own_tz_term_is_log_tz_where_no_prior_is_blended_in(one_clip) -> None:
+    """With the Tz prior and an open gate the clip's later frames blend their Tz with the track's
+    previous one, so L_own_log_tz (the heads' own Tz) differs from L_log_tz; a one-frame clip has no
+    prior and a model without the prior no blend: there the two terms agree."""
+    batch, points, symmetric = one_clip
+    torch.manual_seed(0)
+    prior_model = VideoPose(ModelConfig(**{**TINY.to_dict(), "tz": "box_scale", "tz_prior": True})).eval()
+    torch.nn.init.constant_(prior_model.heads.tz_gate.gate.bias, 2.0)
+    per_frame = ("frames", "depth", "label", "camera_poses", "boxes", "poses", "quaternions")
+    first = {k: v[:, :1] if k in per_frame else v for k, v in batch.items()}
+    with torch.no_grad():
+        clip = clip_loss(prior_model, batch, points, symmetric)
+        alone = clip_loss(prior_model, first, points, symmetric)
+        plain = clip_loss(VideoPose(TINY).eval(), batch, points, symmetric)
+    assert clip.own_log_tz.item() != pytest.approx(clip.log_tz.item(), rel=1e-4)
+    assert alone.own_log_tz.item() == pytest.approx(alone.log_tz.item())
+    assert plain.own_log_tz.item() == pytest.approx(plain.log_tz.item())

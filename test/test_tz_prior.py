@@ -166,3 +166,20 @@ def test_the_gate_shift_script_raises_the_bias_and_refuses_a_model_without_the_p
     refused = subprocess.run([sys.executable, str(script), str(tmp_path / "plain.pt"), str(tmp_path / "x.pt"),
                               "--by", "3"], capture_output=True, text=True)
     assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "no Tz prior" in refused.stderr
+
+
+def test_the_heads_own_tz_is_their_tz_before_the_prior_is_blended_in() -> None:
+    """``PoseOutput.own_tz`` (what ``loss.own_log_tz`` trains) is the Tz the same heads give with
+    no prior, and stays so while the gate moves ``tz`` towards the prior."""
+    torch.manual_seed(0)
+    heads = VideoPose(TINY).eval().heads
+    torch.nn.init.constant_(heads.tz_gate.gate.bias, 2.0)
+    fused = torch.randn(2, TINY.fused_channels, TINY.roi_size, TINY.roi_size)
+    class_ids, boxes = torch.tensor([3, 7]), torch.tensor([[30.0, 20.0, 70.0, 60.0], [10.0, 10.0, 40.0, 50.0]])
+    K = torch.tensor([[150.0, 0, 63.5], [0, 150.0, 47.5], [0, 0, 1]]).expand(2, 3, 3)
+    with torch.no_grad():
+        alone = heads(fused, class_ids, boxes, K)
+        blended = heads(fused, class_ids, boxes, K, prior_tz=torch.tensor([1.7, 0.0]))
+    torch.testing.assert_close(blended.own_tz, alone.tz)
+    torch.testing.assert_close(alone.own_tz, alone.tz)
+    assert blended.tz[1] == alone.tz[1] and abs(float(blended.tz[0] - alone.tz[0])) > 1e-3

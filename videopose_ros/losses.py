@@ -12,14 +12,18 @@ plus an optional translation term.
   which trains Tz and the centre offset directly instead of only through L_pose, where a wrong
   rotation of an off-centre model also pulls the translation (config ``loss.translation``).
 
-Three disentangled terms (not in the paper; weight 0 by default) let rotation and translation
+Four terms (not in the paper; weight 0 by default) let rotation and translation
 learn without the larger of them swamping the other in the shared layers (measured:
 ``../shared/notes/training-on-cpu.md``):
 - L_rotation_points: mean distance (m, not squared) of model points under the estimated and the
   true rotation alone, closest-point for symmetric classes;
 - L_log_tz: mean |log(Tz~ / Tz)|, scale-free depth;
 - L_center: mean L1 distance of the predicted centre pixel from the projected true centre, in
-  units of the box's longer side.
+  units of the box's longer side;
+- L_own_log_tz: L_log_tz of the heads' own Tz, before the track's prior is blended in
+  (``model.tz_prior``). Through the blend the own Tz gets only (1 - share) of L_log_tz's gradient,
+  a few per cent on a track the gate trusts; this term supervises it in every frame, as the
+  single-frame twin's Tz is. Without a prior the own Tz is the Tz, and the term equals L_log_tz.
 
 Every per-object term may weigh its objects (``weights`` (R,)): a weighted mean, so that a clip's
 first frame, which has no history behind it, can count more (``LossWeights.first_frame``).
@@ -137,6 +141,7 @@ class LossWeights:
     rotation_points: float = 0.0  # nor these three
     log_tz: float = 0.0
     center: float = 0.0
+    own_log_tz: float = 0.0
     # not a term: how much a clip's first frame (no history behind it) weighs in the per-object
     # terms, against 1 for every later frame
     first_frame: float = 1.0
@@ -153,6 +158,7 @@ class LossTerms:
     rotation_points: torch.Tensor
     log_tz: torch.Tensor
     center: torch.Tensor
+    own_log_tz: torch.Tensor
 
     def total(self, weights: LossWeights = LossWeights()) -> torch.Tensor:
         return sum(getattr(weights, f.name) * getattr(self, f.name) for f in fields(self))  # type: ignore[return-value]
@@ -176,9 +182,11 @@ def videopose_loss(
     center_gt: torch.Tensor,
     box_side: torch.Tensor,
     weights: torch.Tensor | None = None,
+    own_tz_est: torch.Tensor | None = None,
 ) -> LossTerms:
     """All terms; pose arguments are flat over the valid objects (R, ...), ``weights`` (R,) each
-    object's weight in the per-object terms (None: all equal). ``depth_pred`` or ``label_logits``
+    object's weight in the per-object terms (None: all equal), ``own_tz_est`` (R,) the Tz before
+    the prior's blend (None: no blend, the Tz of ``t_est``). ``depth_pred`` or ``label_logits``
     None (training the object branch alone): that term is 0."""
     zero = q_est.sum() * 0.0
     return LossTerms(
@@ -191,4 +199,5 @@ def videopose_loss(
         rotation_points=rotation_points_loss(q_est, q_gt, points, symmetric, weights),
         log_tz=log_tz_loss(t_est[:, 2], t_gt[:, 2], weights),
         center=center_loss(center_est, center_gt, box_side, weights),
+        own_log_tz=log_tz_loss(t_est[:, 2] if own_tz_est is None else own_tz_est, t_gt[:, 2], weights),
     )

@@ -42,6 +42,7 @@ class PoseOutput:
     translation: torch.Tensor  # (R, 3) metres, camera frame
     center: torch.Tensor  # (R, 2) predicted object-centre pixel
     tz: torch.Tensor  # (R,)
+    own_tz: torch.Tensor | None = None  # (R,) the heads' Tz before the prior's blend (tz_prior); None: tz
 
 
 def _select(out: torch.Tensor, class_ids: torch.Tensor, size: int) -> torch.Tensor:
@@ -121,6 +122,7 @@ class PoseHeads(nn.Module):
             if reference_depth is None:
                 raise ValueError("tz: roi_depth needs the ROI's reference depth")
             tz = reference_depth * torch.exp(raw_z.clamp(-3.0, 3.0))
+        own_tz = tz
         if self.tz_gate is not None and prior_tz is not None:
             tz = self.tz_gate(tz, prior_tz.to(tz.dtype), hidden_t, prior_estimates)
         quaternion = _select(self.rot_out(hidden_r), class_ids, self.rotation_size)
@@ -129,4 +131,4 @@ class PoseHeads(nn.Module):
         center = 0.5 * (boxes[:, :2] + boxes[:, 2:]) + offset * size
         if self.rotation == "allocentric":
             quaternion = quat_multiply(ray_rotation(center.detach(), K), quaternion)
-        return PoseOutput(quaternion, translation_from_center(center, tz, K), center, tz)
+        return PoseOutput(quaternion, translation_from_center(center, tz, K), center, tz, own_tz)

@@ -80,6 +80,7 @@ class ClipOutput:
     center: torch.Tensor  # (B, T, N, 2)
     depth: torch.Tensor | None  # (B, T, 1, H, W); None in the object-branch stage
     label_logits: torch.Tensor | None  # (B, T, C + 1, H, W); None in the object-branch stage
+    own_tz: torch.Tensor | None = None  # (B, T, N) each frame's Tz before the prior's blend (tz_prior)
 
 
 def shallow_fields(record: object) -> tuple:
@@ -281,6 +282,7 @@ class VideoPose(nn.Module):
             center=torch.stack([o.center.view(B, N, 2) for o in outputs], dim=1),
             depth=maps_all.depth.view(B, T, *maps_all.depth.shape[1:]) if dense else None,
             label_logits=maps_all.label_logits.view(B, T, *maps_all.label_logits.shape[1:]) if dense else None,
+            own_tz=torch.stack([o.own_tz.view(B, N) for o in outputs], dim=1),
         )
 
     def dense_stage_maps(self, images: torch.Tensor, depth: torch.Tensor) -> FrameMaps:
