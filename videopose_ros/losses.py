@@ -12,8 +12,8 @@ plus an optional translation term.
   which trains Tz and the centre offset directly instead of only through L_pose, where a wrong
   rotation of an off-centre model also pulls the translation (config ``loss.translation``).
 
-Four terms (not in the paper; weight 0 by default) let rotation and translation
-learn without the larger of them swamping the other in the shared layers (measured:
+Four more terms (not in the paper; weight 0 by default); the first three let rotation and
+translation learn without the larger of them swamping the other in the shared layers (measured:
 ``../shared/notes/training-on-cpu.md``):
 - L_rotation_points: mean distance (m, not squared) of model points under the estimated and the
   true rotation alone, closest-point for symmetric classes;
