@@ -132,6 +132,12 @@ def test_object_branch_model_learns_rotation_and_depth_of_one_scene(tmp_path) ->
     assert tz.median() < 0.01, tz.median()
 
 
+def _first_frame_clip(batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The one-frame clip of ``batch``'s first frame (the per-object data stays)."""
+    per_frame = ("frames", "depth", "label", "camera_poses", "boxes", "poses", "quaternions")
+    return {k: v[:, :1] if k in per_frame else v for k, v in batch.items()}
+
+
 def test_first_frame_weight_moves_the_object_terms_towards_the_first_frame_alone(one_clip) -> None:
     """The clip's first frame has no history, so its outputs are those of a one-frame clip: with a
     very large first-frame weight the per-object terms become that clip's; the per-pixel terms and
@@ -139,8 +145,7 @@ def test_first_frame_weight_moves_the_object_terms_towards_the_first_frame_alone
     batch, points, symmetric = one_clip
     torch.manual_seed(0)
     model = VideoPose(TINY).eval()
-    per_frame = ("frames", "depth", "label", "camera_poses", "boxes", "poses", "quaternions")
-    first = {k: v[:, :1] if k in per_frame else v for k, v in batch.items()}
+    first = _first_frame_clip(batch)
     with torch.no_grad():
         plain = clip_loss(model, batch, points, symmetric).as_floats()
         same = clip_loss(model, batch, points, symmetric, first_frame_weight=1.0).as_floats()
@@ -162,8 +167,7 @@ def test_own_tz_term_is_log_tz_where_no_prior_is_blended_in(one_clip) -> None:
     torch.manual_seed(0)
     prior_model = VideoPose(ModelConfig(**{**TINY.to_dict(), "tz": "box_scale", "tz_prior": True})).eval()
     torch.nn.init.constant_(prior_model.heads.tz_gate.gate.bias, 2.0)
-    per_frame = ("frames", "depth", "label", "camera_poses", "boxes", "poses", "quaternions")
-    first = {k: v[:, :1] if k in per_frame else v for k, v in batch.items()}
+    first = _first_frame_clip(batch)
     with torch.no_grad():
         clip = clip_loss(prior_model, batch, points, symmetric)
         alone = clip_loss(prior_model, first, points, symmetric)

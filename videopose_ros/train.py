@@ -88,7 +88,7 @@ def clip_loss(
         center_gt=center_gt,
         box_side=(boxes[:, 2:] - boxes[:, :2]).amax(dim=-1),
         weights=weights,
-        own_tz_est=None if out.own_tz is None else out.own_tz[valid],
+        own_tz_est=out.own_tz[valid],
     )
 
 

@@ -80,7 +80,7 @@ class ClipOutput:
     center: torch.Tensor  # (B, T, N, 2)
     depth: torch.Tensor | None  # (B, T, 1, H, W); None in the object-branch stage
     label_logits: torch.Tensor | None  # (B, T, C + 1, H, W); None in the object-branch stage
-    own_tz: torch.Tensor | None = None  # (B, T, N) each frame's Tz before the prior's blend (tz_prior)
+    own_tz: torch.Tensor  # (B, T, N) each frame's Tz before the prior's blend (tz_prior; else the Tz)
 
 
 def shallow_fields(record: object) -> tuple:
