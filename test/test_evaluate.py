@@ -1,5 +1,6 @@
 """``videopose eval``: scoring against known errors, the predicted-box path on a perfect
-segmentation, the whole split run as video, the position ablation and the command line."""
+segmentation, the whole split run as video, scores by frame index, the position ablation and the
+command line."""
 
 from __future__ import annotations
 
@@ -13,12 +14,17 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from hypothesis import given
+from hypothesis import strategies as st
 
 from videopose_ros.data.ycb_video import list_frames, load_classes, load_frame, load_model_points, read_image_set
 from videopose_ros.evaluate import (
     EvalResult,
     GroundTruth,
     LabelIoU,
+    age_bin,
+    age_bin_names,
+    check_age_edges,
     engine_frame,
     evaluate_dataset,
     evaluate_positions,
@@ -119,6 +125,45 @@ def test_a_split_runs_as_video_and_every_true_object_is_counted(synthetic_root: 
     assert 0.0 <= report["proposal_recall@0.5"] <= 100.0 and set(report) >= {"classes", "ALL", "label_mIoU"}
 
 
+@given(st.lists(st.integers(1, 80), min_size=1, max_size=5, unique=True), st.integers(1, 100))
+def test_a_frame_index_falls_in_the_bin_its_name_spans(edges: list[int], index: int) -> None:
+    edges = sorted(edges)
+    names = age_bin_names(check_age_edges(edges))
+    assert len(names) == len(edges) + 1
+    low, _, high = age_bin(index, edges).partition("-")
+    assert int(low.rstrip("+")) <= index and (not high or index <= int(high))
+    with pytest.raises(ValueError, match="increasing"):
+        check_age_edges(edges[::-1] if len(edges) > 1 else [0])
+
+
+def _view_with_image_sets(root: Path, target: Path, image_sets: dict[str, list[str]]) -> Path:
+    """``root``'s files seen through links, with extra image sets beside its own."""
+    (target / "image_sets").mkdir(parents=True)
+    for entry in root.iterdir():
+        if entry.name != "image_sets":
+            (target / entry.name).symlink_to(entry.resolve())
+    for entry in (root / "image_sets").iterdir():
+        (target / "image_sets" / entry.name).symlink_to(entry.resolve())
+    for name, frames in image_sets.items():
+        (target / "image_sets" / f"{name}.txt").write_text("\n".join(frames) + "\n")
+    return target
+
+
+def test_scores_by_frame_index_are_those_of_a_split_of_the_same_frames(synthetic_root: Path, tiny_model: VideoPose,
+                                                                        tmp_path: Path) -> None:
+    classes = load_classes(synthetic_root)
+    scored = read_image_set(synthetic_root, "val")
+    index = {f: i for s in {f.split("/")[0] for f in scored} for i, f in enumerate(list_frames(synthetic_root, s), 1)}
+    early, late = [f for f in scored if index[f] <= 2], [f for f in scored if index[f] > 2]
+    assert early and late
+    view = _view_with_image_sets(synthetic_root, tmp_path / "view", {"early": early, "late": late})
+    by_age = evaluate_dataset(tiny_model, classes, view, split="val", progress=False, age_edges=[2]).to_dict()["by_age"]
+    assert list(by_age) == ["1-2", "3+"]
+    for name, split in (("1-2", "early"), ("3+", "late")):
+        alone = evaluate_dataset(tiny_model, classes, view, split=split, progress=False).to_dict()["ALL"]
+        assert by_age[name] == pytest.approx(alone)
+
+
 def test_position_ablation_scores_each_key_frame_once_per_position(synthetic_root: Path,
                                                                   tiny_model: VideoPose) -> None:
     classes = load_classes(synthetic_root)
@@ -145,11 +190,12 @@ def test_eval_command_writes_the_table_and_refuses_a_bad_checkpoint(synthetic_ro
     out = tmp_path / "report" / "eval.json"
     command = [sys.executable, "-m", "videopose_ros.cli", "eval", "--data", str(synthetic_root), "--checkpoint",
                str(checkpoint), "--split", "val", "--json", str(out), "--plots", str(tmp_path / "plots"), "--quiet"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    done = subprocess.run([*command, "--by-age", "3"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert "| ALL |" in done.stdout and "label mIoU" in done.stdout
+    assert "| ALL |" in done.stdout and "label mIoU" in done.stdout and "| 1-3 |" in done.stdout
     report = json.loads(out.read_text())
     assert set(report["ALL"]) == {"ADD", "ADD-S", "ADD(-S)", "<2cm", "count"}
+    assert sum(row["count"] for row in report["by_age"].values()) == report["ALL"]["count"]
     for name in ("accuracy_ALL.png", "accuracy_per_class.png"):
         assert cv2.imread(str(tmp_path / "plots" / name)) is not None
     (tmp_path / "broken.pt").write_bytes(b"not a checkpoint")
@@ -160,3 +206,7 @@ def test_eval_command_writes_the_table_and_refuses_a_bad_checkpoint(synthetic_ro
     wrong = subprocess.run([*command[:10], "--roi-growth", "1.5", "--quiet"], capture_output=True, text=True,
                            timeout=120)
     assert wrong.returncode == 2 and "roi_growth" in wrong.stderr and len(wrong.stderr.strip().splitlines()) == 1
+    unordered = subprocess.run([*command[:10], "--by-age", "5", "3", "--quiet"], capture_output=True, text=True,
+                               timeout=120)
+    assert unordered.returncode == 2 and "increasing" in unordered.stderr
+    assert len(unordered.stderr.strip().splitlines()) == 1

@@ -136,14 +136,14 @@ def _eval(args: argparse.Namespace) -> None:
     import json
 
     from videopose_ros.backends import open_backend
-    from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
+    from videopose_ros.evaluate import ages_markdown, evaluate_dataset, evaluate_positions, positions_markdown
     from videopose_ros.weights import default_checkpoint
 
     checkpoint = args.checkpoint or default_checkpoint()
     model, classes = open_backend(checkpoint, args.backend, args.device, args.precision, args.threads)
     result = evaluate_dataset(model, classes, args.data, split=args.split, boxes=args.boxes, device=args.device,
                               progress=not args.quiet, use_depth=args.depth, fusion=args.fusion,
-                              roi_growth=args.roi_growth)
+                              roi_growth=args.roi_growth, age_edges=args.by_age or ())
     report = result.to_dict()
     report.update(checkpoint=str(checkpoint), backend=args.backend, precision=args.precision, depth=args.depth,
                   fusion=args.fusion, roi_growth=args.roi_growth)
@@ -153,6 +153,9 @@ def _eval(args: argparse.Namespace) -> None:
     if "proposal_recall@0.5" in report:
         extra += f", proposal recall at IoU 0.5 {report['proposal_recall@0.5']:.1f} %"
     print(f"{extra}; {result.frames_run} frames at {report['frames_per_s']:.1f} frames/s")
+    if "by_age" in report:
+        print("by the frame's index in its sequence (ALL):")
+        print(ages_markdown(report["by_age"]))
     if args.positions:
         by_position = evaluate_positions(model, classes, args.data, args.positions, split=args.split,
                                          boxes=args.boxes, device=args.device, max_keyframes=args.max_keyframes,
@@ -418,6 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
                           help="also run the key-frame-position ablation (e.g. 2 5 10 15 19) on 20-frame clips")
     evaluate.add_argument("--max-keyframes", type=_positive, default=None,
                           help="key frames used by --positions (evenly spread; default all)")
+    evaluate.add_argument("--by-age", nargs="+", type=_positive, metavar="INDEX",
+                          help="also score by the frame's index in its sequence, the history its memory has, in "
+                          "bins ending at these indices (15 35: frames 1-15, 16-35, 36 on)")
     _add_stage_arguments(evaluate)
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(run=_eval)

@@ -9,6 +9,7 @@ truth by class and best IoU; a ground-truth object without an estimate is a miss
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections import defaultdict
@@ -80,13 +81,21 @@ class EvalResult:
     sequence: str = ""  # the sequence being scored: its objects also go to ``sequence_tables``
     sequence_tables: dict[str, ResultsTable] = field(default_factory=dict)  # per sequence, for bootstraps
     matched: list[MatchedPose] = field(default_factory=list)  # every matched object, in scoring order
+    frame_index: int = 0  # the scored frame's place in its sequence, 1-based: how much history it has
+    age_edges: tuple[int, ...] = ()  # where ``age_tables``' bins end (none: no tables by age)
+    age_tables: dict[str, ResultsTable] = field(default_factory=dict)
 
     def record(self, class_name: str, add_error: float, adds_error: float) -> None:
-        """One object's errors (inf: a miss), in the table and in its sequence's table."""
+        """One object's errors (inf: a miss), in the table, its sequence's table and, where bins
+        are set, its frame index's bin."""
         self.table.add_result(class_name, add_error, adds_error)
-        if self.sequence not in self.sequence_tables:
-            self.sequence_tables[self.sequence] = ResultsTable(self.table.classes, self.table.symmetric)
-        self.sequence_tables[self.sequence].add_result(class_name, add_error, adds_error)
+        keyed = [(self.sequence_tables, self.sequence)]
+        if self.age_edges:
+            keyed.append((self.age_tables, age_bin(self.frame_index, self.age_edges)))
+        for tables, key in keyed:
+            if key not in tables:
+                tables[key] = ResultsTable(self.table.classes, self.table.symmetric)
+            tables[key].add_result(class_name, add_error, adds_error)
 
     def add_errors(self, class_name: str, R: np.ndarray, t: np.ndarray, R_gt: np.ndarray, t_gt: np.ndarray) -> None:
         """The rotation (asymmetric classes only: a symmetric one has no single right rotation),
@@ -119,6 +128,9 @@ class EvalResult:
         if self.boxes == "predicted":
             out["proposal_recall@0.5"] = 100.0 * self.proposals_found / max(self.proposals_wanted, 1)
         out.update(self.error_medians())
+        if self.age_tables:
+            order = age_bin_names(self.age_edges)
+            out["by_age"] = {b: self.age_tables[b].summary()["ALL"] for b in order if b in self.age_tables}
         out["boxes"] = self.boxes
         out["frames_run"] = self.frames_run
         out["frames_per_s"] = self.frames_run / self.seconds if self.seconds else 0.0
@@ -132,6 +144,25 @@ class EvalResult:
             if key in full:
                 flat[key] = full[key]
         return flat
+
+
+def check_age_edges(edges: Sequence[int]) -> tuple[int, ...]:
+    """Bin edges for scores by frame index: positive and increasing, or a ValueError."""
+    edges = tuple(int(e) for e in edges)
+    if any(e < 1 for e in edges) or any(b <= a for a, b in itertools.pairwise(edges)):
+        raise ValueError(f"age bin edges must be positive and increasing, got {list(edges)}")
+    return edges
+
+
+def age_bin_names(edges: Sequence[int]) -> list[str]:
+    """The bins that ``edges`` cut the frame indices 1, 2, ... into: (15, 35) -> 1-15, 16-35, 36+."""
+    starts = [1, *(e + 1 for e in edges)]
+    return [f"{a}-{b}" for a, b in zip(starts, edges, strict=False)] + [f"{starts[-1]}+"]
+
+
+def age_bin(index: int, edges: Sequence[int]) -> str:
+    """The name of the bin of ``age_bin_names(edges)`` that frame index ``index`` (1-based) falls in."""
+    return age_bin_names(edges)[sum(index > e for e in edges)]
 
 
 RATE_HZ = 30.0  # YCB-Video's recording rate: frame number -> stamp
@@ -215,11 +246,13 @@ def evaluate_dataset(
     model: VideoPose | InferenceBackend, classes: Sequence[str], root: str | Path, split: str = "keyframe",
     boxes: str = "gt", device: str = "cpu", progress: bool = True, min_area: int = DEFAULT_MIN_AREA,
     use_depth: bool = False, fusion: str = "none", roi_growth: float = DEFAULT_ROI_GROWTH,
+    age_edges: Sequence[int] = (),
 ) -> EvalResult:
     """Run every sequence of ``split`` as video and score the split's frames; ``model`` is a network
     (run eagerly on a copy) or an inference backend. ``use_depth`` and ``fusion`` switch the
     engine's stages after the network (the network alone by default, as the paper scores it);
-    ``roi_growth`` is the engine's (``EngineConfig``)."""
+    ``roi_growth`` is the engine's (``EngineConfig``). ``age_edges`` also scores the frames by
+    their index in the sequence, in the bins of ``age_bin_names`` (how the memory's history pays)."""
     if boxes not in BOX_MODES:
         raise ValueError(f"boxes must be gt or predicted, got {boxes!r}")
     root = Path(root)
@@ -229,7 +262,7 @@ def evaluate_dataset(
     plan = _split_plan(root, split)
     sequences = {s: list_frames(root, s) for s in plan}
     points = {name: load_model_points(root, name) for name in classes}
-    result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes)
+    result = EvalResult(ResultsTable(list(classes)), LabelIoU(), boxes=boxes, age_edges=check_age_edges(age_edges))
     settings = EngineConfig(min_area=min_area, use_depth=use_depth, fusion=fusion, roi_growth=roi_growth)
     engine = PoseEstimator(model, list(classes), settings, device, model_points=points)
     cfg = engine.backend.config
@@ -239,11 +272,12 @@ def evaluate_dataset(
         for sequence, frame_ids in sequences.items():
             engine.reset("new sequence")
             result.sequence = sequence
-            for frame_id in frame_ids:
+            for index, frame_id in enumerate(frame_ids, start=1):
                 frame = load_frame(root, frame_id, dataset_classes)
                 estimates = engine.step(engine_frame(frame, classes, boxes, use_depth))
                 result.frames_run += 1
                 if frame_id in plan[sequence]:
+                    result.frame_index = index
                     score_frame(result, GroundTruth.of_frame(frame), estimates, engine.last_labels,
                                 label_at(frame, cfg.input_width, cfg.input_height), classes, points)
                 bar.update(1)
@@ -291,9 +325,17 @@ def evaluate_positions(
 
 def positions_markdown(by_position: dict[int, dict]) -> str:
     """Table 4's layout: one row per key-frame position, the ALL AUCs."""
-    lines = ["| key-frame position | ADD | ADD-S | ADD(-S) | <2cm | count |", "|---|---|---|---|---|---|"]
-    for p, row in sorted(by_position.items()):
-        a = row["ALL"]
+    return _all_rows_markdown("key-frame position", {str(p): row["ALL"] for p, row in sorted(by_position.items())})
+
+
+def ages_markdown(by_age: dict[str, dict]) -> str:
+    """One row per bin of frame index in the sequence (``EvalResult.to_dict()["by_age"]``), the ALL AUCs."""
+    return _all_rows_markdown("frame index in its sequence", by_age)
+
+
+def _all_rows_markdown(label: str, rows: dict[str, dict]) -> str:
+    lines = [f"| {label} | ADD | ADD-S | ADD(-S) | <2cm | count |", "|---|---|---|---|---|---|"]
+    for name, a in rows.items():
         cells = " | ".join(f"{a[c]:.1f}" for c in ("ADD", "ADD-S", "ADD(-S)", "<2cm"))
-        lines.append(f"| {p} | {cells} | {a['count']} |")
+        lines.append(f"| {name} | {cells} | {a['count']} |")
     return "\n".join(lines) + "\n"
