@@ -14,6 +14,7 @@ either, and, for the temporal twin, its ADD-S on val17m (a pushed object) and it
 label-head boxes on val15 and val35 are each within 1 point of the reference's. Writes
 ``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
 the next stage's reference), ``table.md`` and ``verdict.json`` (what scripts/ship_stage.py reads).
+Each evaluation's JSON also holds its scores by frame index in the sequence (``by_age``).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ SETS = ("val15", "val35", "val16", "val36")  # scored with ground-truth boxes
 MOVING = "val17m"  # the temporal twin's guard: a pushed object
 LABEL_HEAD = ("val15", "val35")  # the temporal twin's guard: label-head boxes
 TOLERANCE = 1.0  # AUC points a set or a guard may lose
+AGE_EDGES = ("15", "35")  # each evaluation also scores frames 1-15, 16-35 and 36 on apart (stage AS's report)
 
 
 @dataclass
@@ -88,7 +90,8 @@ def choose(candidates: dict[str, Figures], reference: Figures) -> tuple[str, lis
 def _evaluate(job: tuple[Path, Path, Path, str]) -> None:
     checkpoint, root, out, boxes = job
     command = [sys.executable, "-m", "videopose_ros.cli", "eval", "--data", str(root), "--checkpoint", str(checkpoint),
-               "--split", "all", "--threads", "1", "--quiet", "--boxes", boxes, "--json", str(out)]
+               "--split", "all", "--threads", "1", "--quiet", "--boxes", boxes, "--json", str(out),
+               "--by-age", *AGE_EDGES]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode:
         raise RuntimeError(f"{' '.join(command)}: {(done.stderr.strip().splitlines() or ['failed'])[-1]}")

@@ -88,6 +88,7 @@ def test_the_figures_are_the_evaluations_all_rows_and_a_stopped_run_resumes(vali
         report = json.loads((out / f"shipped_{name}_gt.json").read_text())
         assert figures.sets[name] == (report["ALL"]["ADD-S"], report["ALL"]["ADD"])
         assert report["checkpoint"] == str(checkpoint) and report["frames_run"] == 2 * figures.sequences[name]
+        assert report["by_age"]["1-15"]["count"] == report["ALL"]["count"]  # 2 frames a sequence: one bin
 
 
 def test_a_run_writes_the_table_the_verdict_and_the_next_references_figures(validation_sets: Path,
