@@ -14,6 +14,8 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
+# this checkout's code, also where the venv's editable install points at another one (a frozen worktree)
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 source scripts/synth_once.sh
 data=out/data runs=out/runs
 STAGE="${STAGE:-A}"
