@@ -130,6 +130,10 @@ shipped_twin() {  # $1: temporal | single
 continuation() {
   local kind=$1 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
   local memory_dropout=0; [ "$kind" = temporal ] && memory_dropout=0.3
+  # since AL: clips of 16 consecutive frames, 8 a step (AL and AM: 2); the temporal twin with the Tz
+  # prior (model.tz_prior: the track's previous depth moved by the camera motion), its gate at its own rate
+  local clips16="clip.clip_length=16 clip.max_step=1 schedule.batch_size=8 schedule.clips_per_epoch=1600"
+  local prior=""; [ "$kind" = temporal ] && prior="model.tz_prior=true schedule.gate_lr=5.0e-3"
   from() { [ -f "$runs/$1_$kind/last.pt" ] && init=$runs/$1_$kind/last.pt; true; }
   train=$data/train_mix dropout=0 extra=""
   init=$(shipped_twin "$kind")
@@ -194,65 +198,46 @@ continuation() {
     AH) out=mixAH train=$data/train_new12 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=10" ;;
     # as AH on AH's scenes, schedule.seed 11, the temporal twin with the Tz prior (model.tz_prior: the
     # track's previous depth moved by the camera motion), its new gate at its own rate
-    AI) out=tzpriorAI train=$data/train_new12 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=11"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+    AI) out=tzpriorAI train=$data/train_new12 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=11 $prior" ;;
     # as AI from the twins shipped after it (the temporal one with the gate raised by 3: stage AJ), on
     # clips of 16 consecutive frames (2 a step: the same 32 frames per step), so the gate trains on a
     # prior up to 15 estimates old instead of 3; schedule.seed 12
     AL) out=longAL train=$data/train_new12 lr=5.0e-5
         extra="$anneal schedule.max_steps=1000 schedule.seed=12 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=2 schedule.clips_per_epoch=400"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+        extra+=" schedule.batch_size=2 schedule.clips_per_epoch=400 $prior" ;;
     # as AL, from AL's twins, schedule.seed 13, with 10 % of the training boxes cut to a part of their
     # object (clip.box_fragment): the label head's failure that the prior carries on
     # (docs/results/stage_al/label_head_prior.md)
     AM) out=fragAM train=$data/train_new12 lr=5.0e-5; from longAL
         extra="$anneal schedule.max_steps=1000 schedule.seed=13 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=2 schedule.clips_per_epoch=400 clip.box_fragment=0.1"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+        extra+=" schedule.batch_size=2 schedule.clips_per_epoch=400 clip.box_fragment=0.1 $prior" ;;
     # as AL with 8 clips a step (128 frames, 4x AL's), from the shipped twins, schedule.seed 14: whether
     # AL's loss came from the long clips or from two scenes a gradient (docs/results/stage_al/validation.md)
-    AN) out=longAN train=$data/train_new12 lr=5.0e-5
-        extra="$anneal schedule.max_steps=1000 schedule.seed=14 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+    AN) out=longAN train=$data/train_new12 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=14 $clips16 $prior" ;;
     # as AN on AH's scenes and 800 new ones (seeds 241 and 251: 4,000 in all), from the shipped twins
     # (AN's m2), schedule.seed 15
-    AO) out=sceneAO train=$data/train_new13 lr=5.0e-5
-        extra="$anneal schedule.max_steps=1000 schedule.seed=15 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+    AO) out=sceneAO train=$data/train_new13 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=15 $clips16 $prior" ;;
     # as AO on AO's scenes, from the shipped twins, schedule.seed 16, the temporal twin's gate also
     # reading the prior's age (model.tz_prior_age: 1 / n for n estimates behind it, its weight from zero)
-    AP) out=ageAP train=$data/train_new13 lr=5.0e-5
-        extra="$anneal schedule.max_steps=1000 schedule.seed=16 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true model.tz_prior_age=true schedule.gate_lr=5.0e-3"; fi ;;
+    AP) out=ageAP train=$data/train_new13 lr=5.0e-5 extra="$anneal schedule.max_steps=1000 schedule.seed=16 $clips16 $prior"
+        if [ "$kind" = temporal ]; then extra+=" model.tz_prior_age=true"; fi ;;
     # as AO on AO's scenes for 600 steps, from the shipped twins, schedule.seed 17, the temporal twin's
     # clip-first frame (no history behind it) weighing 4 in the per-object terms (loss.first_frame)
-    AQ) out=firstAQ train=$data/train_new13 lr=5.0e-5
-        extra="$anneal schedule.max_steps=600 schedule.seed=17 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3 loss.first_frame=4"; fi ;;
+    AQ) out=firstAQ train=$data/train_new13 lr=5.0e-5 extra="$anneal schedule.max_steps=600 schedule.seed=17 $clips16 $prior"
+        if [ "$kind" = temporal ]; then extra+=" loss.first_frame=4"; fi ;;
     # as AQ from the shipped twins, schedule.seed 18, the temporal twin's own Tz (before the prior's
     # blend) trained in every frame (loss.own_log_tz, as log_tz), no first-frame weight
-    AR) out=ownAR train=$data/train_new13 lr=5.0e-5
-        extra="$anneal schedule.max_steps=600 schedule.seed=18 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3 loss.own_log_tz=0.2"; fi ;;
+    AR) out=ownAR train=$data/train_new13 lr=5.0e-5 extra="$anneal schedule.max_steps=600 schedule.seed=18 $clips16 $prior"
+        if [ "$kind" = temporal ]; then extra+=" loss.own_log_tz=0.2"; fi ;;
     # AR's recipe without the own-Tz term on clips of 24 frames (6 a step): the memory trains over the
     # history it reads in a video (the shipped model's ADD-S still rises from 16 to 32 frames of history)
     AS) out=longAS train=$data/train_new13 lr=5.0e-5
         extra="$anneal schedule.max_steps=400 schedule.seed=19 clip.clip_length=24 clip.max_step=1"
-        extra+=" schedule.batch_size=6 schedule.clips_per_epoch=1200"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
-    # AO's recipe (16-frame clips, 8 a step) from the shipped twins at a held rate of 1e-4 (twice the
-    # start of AO to AS's anneal, which moved neither twin): whether the flat curves are the rate's;
-    # 300 steps, schedule.seed 20
+        extra+=" schedule.batch_size=6 schedule.clips_per_epoch=1200 $prior" ;;
+    # AO's recipe from the shipped twins at a held rate of 1e-4 (twice the start of AO to AS's anneal,
+    # which moved neither twin): whether the flat curves are the rate's; 300 steps, schedule.seed 20
     AT) out=rateAT train=$data/train_new13 lr=1.0e-4
-        extra="schedule.lr_decay=1.0 schedule.max_steps=300 schedule.seed=20 clip.clip_length=16 clip.max_step=1"
-        extra+=" schedule.batch_size=8 schedule.clips_per_epoch=1600"
-        if [ "$kind" = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3"; fi ;;
+        extra="schedule.lr_decay=1.0 schedule.max_steps=300 schedule.seed=20 $clips16 $prior" ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind

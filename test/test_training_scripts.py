@@ -1,9 +1,13 @@
 """scripts/train_object.sh and scripts/train_shipped.sh: every stage a user can name has its own
 recipe, and each recipe starts from a run that an earlier stage of the same chain writes, so that
-the shipped weights' recipe stays one chain (read from the scripts' text: running them takes hours)."""
+the shipped weights' recipe stays one chain, and each recipe's overrides make a valid training
+config (read from the scripts' text, or expanded by their own bash functions: running them takes hours)."""
 
 import re
+import subprocess
 from pathlib import Path
+
+from videopose_ros.train_config import TrainConfig
 
 REPO = Path(__file__).resolve().parents[1]
 CASE_LINE = re.compile(r"^\s+([A-Z][A-Z0-9]*)\) (.*)$", re.MULTILINE)
@@ -52,3 +56,39 @@ def test_train_shipped_is_one_chain() -> None:
     shipped = re.findall(r"\$runs/(\w+?)_(temporal|single)(?:/last)?\.pt", text[text.rindex("\ndone\n"):])
     assert {kind for _, kind in shipped} == {"temporal", "single"}
     assert {run for run, _ in shipped} <= written
+
+
+def _expanded_continuations(script: Path) -> list[tuple[str, str, list[str]]]:
+    """(stage, twin, the overrides `videopose train` gets) of every continuation in ``script``, as
+    its own `continuation` function expands them in bash."""
+    text = script.read_text()
+    stages = list(_case_block(text, "case $STAGE in"))
+    program = f"""
+        set -euo pipefail
+        data=out/data runs=/nonexistent bf16=false
+        eval "$(sed -n '/^shipped_twin() {{/,/^}}/p' {script})"
+        eval "$(sed -n '/^continuation() {{/,/^}}/p' {script})"
+        for STAGE in {' '.join(stages)}; do
+          for kind in temporal single; do
+            temporal=rnn; [ $kind = single ] && temporal=none
+            continuation $kind
+            echo "$STAGE $kind model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16" \\
+              "schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false" \\
+              "schedule.lr=$lr schedule.feature_dropout=$dropout data.root=$train data.val_root=$data/val_hard $extra"
+          done
+        done
+    """
+    lines = subprocess.run(["bash", "-c", program], check=True, capture_output=True, text=True).stdout.splitlines()
+    return [(line.split()[0], line.split()[1], line.split()[2:]) for line in lines]
+
+
+def test_every_continuation_is_a_valid_training_config() -> None:
+    """A misspelt override in a stage's recipe fails here, not after the hour of data it generates first."""
+    script = REPO / "scripts/train_object.sh"
+    expanded = _expanded_continuations(script)
+    assert len(expanded) == 2 * len(_case_block(script.read_text(), "case $STAGE in"))
+    for stage, twin, overrides in expanded:
+        config = TrainConfig.from_yaml(REPO / "config/train_cpu_object.yaml", overrides)
+        assert config.model.temporal == ("rnn" if twin == "temporal" else "none"), stage
+        # the Tz prior is the temporal twin's alone (a single-frame model has no previous estimate)
+        assert not (twin == "single" and config.model.tz_prior), stage
