@@ -148,3 +148,41 @@ def test_a_warm_start_from_a_tz_prior_model_into_one_without_it_is_refused(tmp_p
         warm_start(VideoPose(TINY), source, YCB_CLASSES)
     assert warm_start(VideoPose(dataclasses.replace(TINY, tz_prior=True)), source, YCB_CLASSES) == []
     warm_start(VideoPose(TINY), source, YCB_CLASSES, only=DENSE_MODULES)  # the dense stage alone: no heads
+
+
+@pytest.mark.parametrize("tz_prior_age", [False, True])
+def test_wider_heads_warm_started_from_narrower_ones_compute_the_same(tmp_path: Path, tz_prior_age: bool) -> None:
+    """model.head_width raised over a trained model's: the same poses at the start (a capacity stage
+    continues from the shipped weights instead of from scratch), and the new units can learn."""
+    narrow = dataclasses.replace(TINY, tz="box_scale", tz_prior=True, head_width=16)
+    torch.manual_seed(0)
+    source = VideoPose(narrow).eval()
+    with torch.no_grad():  # trained-looking heads: every weight the widening must carry over matters
+        for parameter in source.heads.parameters():
+            parameter.normal_(std=0.3)
+        gate = source.heads.tz_gate.gate  # unsaturated, so that its gap weights move the share
+        gate.weight[:, :16].mul_(0.01)
+        gate.weight[:, 16:] = torch.tensor([0.8, -0.6])
+        gate.bias.zero_()
+    path = tmp_path / "narrow.pt"
+    save_checkpoint(path, source, YCB_CLASSES)
+    torch.manual_seed(1)
+    wide = VideoPose(dataclasses.replace(narrow, head_width=40, tz_prior_age=tz_prior_age)).eval()
+    kept = warm_start(wide, path, YCB_CLASSES)
+    assert sorted(kept) == sorted(f"heads.{layer}_hidden.{part}[16:]" for layer in ("trans", "rot")
+                                  for part in ("weight", "bias"))
+    image, camera = torch.rand(1, 3, 64, 64), torch.eye(4)[None]
+    K = torch.tensor([[[60.0, 0.0, 31.5], [0.0, 60.0, 31.5], [0.0, 0.0, 1.0]]])
+    rois = Rois(torch.tensor([[4.0, 4.0, 40.0, 50.0], [20.0, 8.0, 60.0, 30.0]]), torch.tensor([0, 0]),
+                torch.tensor([5, 9]))
+    with torch.no_grad():
+        first = (wide.step(image, K, camera, rois), source.step(image, K, camera, rois))
+        # the second step, its boxes shrunk (the box-scale Tz grows), reads a Tz prior far from its own
+        # Tz: every carried weight of the gate counts too
+        later = Rois(rois.boxes * 0.6 + 8.0, rois.batch_index, rois.class_ids)
+        second = (wide.step(image, K, camera, later, first[0].state),
+                  source.step(image, K, camera, later, first[1].state))
+    for widened, reference in (first, second):
+        torch.testing.assert_close(widened.pose.quaternion, reference.pose.quaternion)
+        torch.testing.assert_close(widened.pose.translation, reference.pose.translation)
+    assert wide.heads.trans_hidden.weight[16:].abs().sum() > 0  # the new units compute something already

@@ -119,8 +119,10 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
     feature weights, with the memory's input weights at zero and the memory's output rows left
     as initialised, so that the temporal model begins by computing exactly what the single-frame
     model computed (a two-stage schedule). A Tz prior gate that reads the prior's age, started from
-    one that does not, begins with that input's weight at zero: the same shares. Returns the names
-    left as initialised."""
+    one that does not, begins with that input's weight at zero: the same shares. Heads wider than
+    the source's (``model.head_width``) take its hidden units as their first ones, the new units'
+    outgoing weights at zero (``_widen_head``), so they too begin by computing what the source
+    computed. Returns the names left as initialised."""
     payload = read_payload(path)
     if list(payload["classes"]) != list(classes):
         raise CheckpointError(f"{path}: trained for other classes than the ones being trained")
@@ -133,6 +135,7 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
     source = payload["state_dict"]
     target = model.state_dict()
     memory = model.config.memory_channels
+    source_width, width = payload["config"].get("head_width", model.config.head_width), model.config.head_width
     kept: list[str] = []
     with torch.no_grad():
         for name, value in target.items():
@@ -148,9 +151,31 @@ def warm_start(model: VideoPose, path: str | Path, classes: Sequence[str],
                     given.shape[0] + memory == value.shape[0]:
                 value[memory:].copy_(given)  # the fused rows; the memory rows keep their init
                 kept.append(f"{name}[:{memory}]")
-            elif name == AGE_GATE and given is not None and given.shape[1] + 1 == value.shape[1]:
+            elif name == AGE_GATE and given is not None and given.shape[1] + 1 == value.shape[1] \
+                    and source_width == width:
                 value.zero_()
                 value[:, :-1].copy_(given)  # a gate without the age input: the age's weight starts at zero
+            elif name.startswith("heads.") and given is not None and source_width < width:
+                kept += _widen_head(name, value, given, source_width, width)
             else:
                 kept.append(name)
     return kept
+
+
+def _widen_head(name: str, value: torch.Tensor, given: torch.Tensor, source_width: int, width: int) -> list[str]:
+    """Copy head tensor ``given`` (hidden width ``source_width``) into the wider ``value`` in place.
+
+    A hidden layer keeps its units as the first ``source_width`` rows (the new rows keep their
+    initialisation); a layer that reads the hidden units (an output layer, the Tz gate, whose
+    inputs after the hidden units stay last) reads the old ones with the old weights and the new
+    ones with zero. Returns the part left as initialised, if any."""
+    rows = given.shape[0]
+    if value.ndim == 1 or given.shape[1] == value.shape[1]:  # a bias, or a hidden layer's weight
+        value[:rows].copy_(given)
+        return [f"{name}[{rows}:]"] if rows < value.shape[0] else []
+    extra_inputs = given.shape[1] - source_width  # the Tz gate's gap, |gap| (and age) after the hidden units
+    value.zero_()
+    value[:, :source_width].copy_(given[:, :source_width])
+    value[:, width:width + extra_inputs].copy_(given[:, source_width:])
+    return []
+
