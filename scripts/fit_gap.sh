@@ -3,9 +3,10 @@
 # that scores far higher on its training scenes memorises them (more scenes help); one that scores
 # about the same on both underfits (capacity or optimisation are the levers, not more scenes).
 #   bash scripts/fit_gap.sh [OUT]     # OUT defaults to out/fit_gap
+#   TEMPORAL=A.pt SINGLE=B.pt bash scripts/fit_gap.sh OUT   # other checkpoints than the shipped twins
 # Seen: the first 24 scenes of out/data/train_more161 and train_hard171 (in the training sets of
 # stages AE to AT); unseen: 24 scenes each of the same generator settings and seeds no stage used
-# (9161, 9171). Every frame as video, GT boxes, one thread, both shipped twins; a table per run in
+# (9161, 9171). Every frame as video, GT boxes, one thread, both twins; a table per run in
 # OUT/<twin>_<set>.txt, JSON beside it.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -29,7 +30,8 @@ view out/data/train_hard171 "$out/seen171"
 first24 "$out/unseen9161" "$out/unseen9161"
 first24 "$out/unseen9171" "$out/unseen9171"
 for twin in temporal single; do
-  ckpt=videopose_ros/weights/videopose_cpu.pt; [ $twin = single ] && ckpt=videopose_ros/weights/videopose_cpu_single.pt
+  ckpt=${TEMPORAL:-videopose_ros/weights/videopose_cpu.pt}
+  [ $twin = single ] && ckpt=${SINGLE:-videopose_ros/weights/videopose_cpu_single.pt}
   for set in seen161 unseen9161 seen171 unseen9171; do
     videopose eval --data "$out/$set" --checkpoint $ckpt --split first24 --threads 1 --boxes gt --quiet \
       --json "$out/${twin}_$set.json" > "$out/${twin}_$set.txt"
