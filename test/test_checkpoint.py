@@ -153,7 +153,8 @@ def test_a_warm_start_from_a_tz_prior_model_into_one_without_it_is_refused(tmp_p
 @pytest.mark.parametrize("tz_prior_age", [False, True])
 def test_wider_heads_warm_started_from_narrower_ones_compute_the_same(tmp_path: Path, tz_prior_age: bool) -> None:
     """model.head_width raised over a trained model's: the same poses at the start (a capacity stage
-    continues from the shipped weights instead of from scratch), and the new units can learn."""
+    continues from the shipped weights instead of from scratch), with new units that already compute
+    something, so that their zero outgoing weights get a gradient."""
     narrow = dataclasses.replace(TINY, tz="box_scale", tz_prior=True, head_width=16)
     torch.manual_seed(0)
     source = VideoPose(narrow).eval()
