@@ -79,7 +79,7 @@ def _expanded_continuations(script: Path) -> list[tuple[str, str, list[str]]]:
         done
     """
     lines = subprocess.run(["bash", "-c", program], check=True, capture_output=True, text=True).stdout.splitlines()
-    return [(line.split()[0], line.split()[1], line.split()[2:]) for line in lines]
+    return [(fields[0], fields[1], fields[2:]) for fields in map(str.split, lines)]
 
 
 def test_every_continuation_is_a_valid_training_config() -> None:
