@@ -8,6 +8,10 @@ the estimated ray).
 The visible share of an object is sqrt(w h) of its annotated box (the label's extent: the visible
 pixels) over sqrt(w h) of its model points projected at the true pose: 1 for an object in full
 view, lower where another object, an occluder or the image border hides part of it.
+
+The objects in full view are also binned by their box's size (quartiles of sqrt(w h), image
+pixels): a relative Tz error that grows as objects get smaller would say that the crops' resolution
+limits the depth, one that does not, that it does not.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ from videopose_ros.weights import default_checkpoint
 
 #: lower edges of the visible-share bins
 BINS = (0.0, 0.7, 0.9, 0.97)
+#: the visible share from which an object counts as in full view
+FULL_VIEW = BINS[-1]
 
 
 def box_side(box: np.ndarray) -> float:
@@ -74,7 +80,23 @@ def breakdown(matched: Sequence[MatchedPose], shares: np.ndarray, classes: list[
         out["bins"].append({"visible_share": [lo, hi], "objects": int(inside.sum()),
                             "tz_median_cm": float(100.0 * np.median(tz_error[inside])),
                             "true_tz_here": _table(matched, classes, points, inside)})
+    out["full_view_by_size"] = by_size(matched, shares)
     return out
+
+
+def by_size(matched: Sequence[MatchedPose], shares: np.ndarray) -> list[dict]:
+    """The objects in full view in four bins of box side (quartiles), each with its median
+    relative Tz error, |log(Tz / true Tz)|, in percent."""
+    full = [m for m, share in zip(matched, shares, strict=True) if share >= FULL_VIEW]
+    if not full:
+        return []
+    sides = np.array([box_side(m.true_box) for m in full])
+    errors = np.array([abs(np.log(m.translation[2] / m.true_pose[2, 3])) for m in full])
+    edges = np.quantile(sides, [0.0, 0.25, 0.5, 0.75, 1.0])
+    rank = np.searchsorted(edges[1:-1], sides, side="right")  # 0..3, a side on an edge goes up
+    return [{"side_px": [float(edges[q]), float(edges[q + 1])], "objects": int((rank == q).sum()),
+             "log_tz_error_median_pct": float(100.0 * np.median(errors[rank == q]))}
+            for q in range(4) if (rank == q).any()]
 
 
 def markdown(report: dict) -> str:
@@ -89,6 +111,10 @@ def markdown(report: dict) -> str:
         here = b["true_tz_here"]
         lines.append(f"| {span} | {b['objects']} ({100.0 * b['objects'] / report['objects']:.0f} %) | "
                      f"{b['tz_median_cm']:.2f} cm | {here['ADD-S']:.2f} / {here['ADD']:.2f} |")
+    lines += ["", f"Objects in full view (visible share >= {FULL_VIEW:g}) by box side:", "",
+              "| box side (image pixels) | objects | median abs(log(Tz / true Tz)) |", "|---|---|---|"]
+    lines += [f"| {b['side_px'][0]:.0f} - {b['side_px'][1]:.0f} | {b['objects']} | "
+              f"{b['log_tz_error_median_pct']:.2f} % |" for b in report["full_view_by_size"]]
     return "\n".join(lines)
 
 

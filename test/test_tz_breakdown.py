@@ -63,3 +63,24 @@ def test_true_tz_in_every_bin_restores_a_pure_depth_error(synthetic_root: Path) 
         assert report["estimated"]["ADD-S"] < b["true_tz_here"]["ADD-S"] < 100.0
     markdown = tz_breakdown.markdown(report)
     assert f"{n} objects" in markdown and "| >= 0.97 |" in markdown
+
+
+def test_full_view_objects_by_box_size_give_each_quartile_its_own_median() -> None:
+    rng = np.random.default_rng(3)
+    n = 40
+    sides = rng.permutation(np.arange(20.0, 20.0 + 4 * n, 4.0))  # distinct box sides, shuffled
+    scales = 1.0 + sides / 1000.0  # a relative Tz error that grows with the box
+    shares = np.where(np.arange(n) % 5 == 0, 0.5, 1.0)  # every fifth object partly hidden: left out
+    matched = []
+    for side, scale in zip(sides, scales, strict=True):
+        pose = np.eye(4)
+        pose[:3, 3] = (0.0, 0.0, 0.8)
+        matched.append(tz_breakdown.MatchedPose("0000", "x", np.eye(3), scale * pose[:3, 3], pose,
+                                                np.array([10.0, 10.0, 10.0 + side, 10.0 + side])))
+    bins = tz_breakdown.by_size(matched, shares)
+    full = np.sort(sides[shares == 1.0])  # 32 objects: four quartiles of 8
+    assert [b["objects"] for b in bins] == [8, 8, 8, 8]
+    for b, chunk in zip(bins, np.split(full, 4), strict=True):
+        assert b["side_px"][0] <= chunk[0] and chunk[-1] <= b["side_px"][1]
+        assert b["log_tz_error_median_pct"] == pytest.approx(100.0 * np.median(np.log1p(chunk / 1000.0)))
+    assert tz_breakdown.by_size(matched, np.zeros(n)) == []
