@@ -11,7 +11,12 @@ so a run that was stopped resumes. The score S is the mean over val15, val35, va
 weighted by their sequences, of ADD-S and of ADD. The candidate with the highest S of ADD-S + ADD
 ships if its S is higher than the reference's in both, no set is worse by more than 1 point in
 either, and, for the temporal twin, its ADD-S on val17m (a pushed object) and its mean ADD-S with
-label-head boxes on val15 and val35 are each within 1 point of the reference's. Writes
+label-head boxes on val15 and val35 are each within 1 point of the reference's. The reference was
+itself chosen on those sets, among many candidates, so it is favoured there
+(`docs/results/stage_av/selection_bias.md`): where ``--reference`` also holds figures on two sets
+that no choice has used (``fresh``: val18 and val38), every candidate is scored there too, and
+the chosen one ships only if its S over those (weighted by sequences) is not below the
+reference's in ADD-S or in ADD (stage AW's rule on). Writes
 ``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
 the next stage's reference), ``table.md`` and ``verdict.json`` (what scripts/ship_stage.py reads).
 Each evaluation's JSON also holds its scores by frame index in the sequence (``by_age``).
@@ -35,29 +40,40 @@ SETS = ("val15", "val35", "val16", "val36")  # scored with ground-truth boxes
 MOVING = "val17m"  # the temporal twin's guard: a pushed object
 LABEL_HEAD = ("val15", "val35")  # the temporal twin's guard: label-head boxes
 TOLERANCE = 1.0  # AUC points a set or a guard may lose
+FRESH = ("val18", "val38")  # never used to choose: the check against a favoured reference
 AGE_EDGES = ("15", "35")  # each evaluation also scores frames 1-15, 16-35 and 36 on apart (stage AS's report)
 
 
 @dataclass
 class Figures:
-    """One model's validation figures: ADD-S and ADD per set (GT boxes), the sets' sequences, and
-    for a temporal model the guards (None for the single-frame twin)."""
+    """One model's validation figures: ADD-S and ADD per set (GT boxes), the sets' sequences, for
+    a temporal model the guards (None for the single-frame twin), and where scored, ADD-S and ADD on
+    the ``FRESH`` sets (their sequences in ``sequences`` too)."""
 
     sets: dict[str, tuple[float, float]]
     sequences: dict[str, int]
     moving: float | None = None
     label_head: float | None = None
+    fresh: dict[str, tuple[float, float]] | None = None
 
     @classmethod
     def from_dict(cls, values: dict) -> Figures:
+        fresh = values.get("fresh")
         return cls({k: tuple(v) for k, v in values["sets"].items()}, dict(values["sequences"]),
-                   values.get("moving"), values.get("label_head"))
+                   values.get("moving"), values.get("label_head"),
+                   None if fresh is None else {k: tuple(v) for k, v in fresh.items()})
 
 
 def score(figures: Figures) -> tuple[float, float]:
     """S: the sequence-weighted mean of ADD-S and of ADD over ``SETS``."""
     total = sum(figures.sequences[s] for s in SETS)
     return tuple(sum(figures.sequences[s] * figures.sets[s][i] for s in SETS) / total for i in (0, 1))
+
+
+def fresh_score(figures: Figures) -> tuple[float, float]:
+    """The same mean over the ``FRESH`` sets (``figures.fresh`` must hold them)."""
+    total = sum(figures.sequences[s] for s in FRESH)
+    return tuple(sum(figures.sequences[s] * figures.fresh[s][i] for s in FRESH) / total for i in (0, 1))
 
 
 def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANCE) -> list[str]:
@@ -78,6 +94,14 @@ def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANC
         if mine is None or mine < theirs - tolerance:
             shown = "missing" if mine is None else f"{mine:.2f}"
             reasons.append(f"guard {guard} ADD-S {shown} is more than {tolerance:g} below {theirs:.2f}")
+    if reference.fresh is not None:
+        if candidate.fresh is None:
+            reasons.append(f"fresh sets {' + '.join(FRESH)} missing")
+        else:
+            for metric, mine, theirs in zip(("ADD-S", "ADD"), fresh_score(candidate), fresh_score(reference),
+                                            strict=True):
+                if mine < theirs:
+                    reasons.append(f"fresh S {metric} {mine:.2f} is below {theirs:.2f}")
     return reasons
 
 
@@ -102,9 +126,12 @@ def _all_add_s_and_add(path: Path) -> tuple[float, float]:
     return row["ADD-S"], row["ADD"]
 
 
-def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool, lanes: int) -> dict[str, Figures]:
-    """Run (or reuse) every evaluation the rule needs and collect each candidate's figures."""
-    sets = SETS + ((MOVING,) if temporal else ())
+def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool, lanes: int,
+             fresh: bool = False) -> dict[str, Figures]:
+    """Run (or reuse) every evaluation the rule needs and collect each candidate's figures
+    (``fresh``: on the ``FRESH`` sets too)."""
+    fresh_sets = FRESH if fresh else ()
+    sets = SETS + ((MOVING,) if temporal else ()) + fresh_sets
     sequences = {}
     for name in sets:
         sequences[name] = len(list_sequences(data / name))
@@ -126,18 +153,23 @@ def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool,
             moving = _all_add_s_and_add(paths[name, MOVING, "gt"])[0]
             label_head = sum(_all_add_s_and_add(paths[name, s, "predicted"])[0] for s in LABEL_HEAD) / len(LABEL_HEAD)
         figures[name] = Figures({s: _all_add_s_and_add(paths[name, s, "gt"]) for s in SETS},
-                                {s: sequences[s] for s in SETS}, moving, label_head)
+                                {s: sequences[s] for s in SETS + fresh_sets}, moving, label_head,
+                                {s: _all_add_s_and_add(paths[name, s, "gt"]) for s in fresh_sets} if fresh else None)
     return figures
 
 
 def table(figures: dict[str, Figures]) -> str:
     """The validation table, one row a model."""
-    lines = [f"| model | {' | '.join(SETS)} | S | val17m ADD-S | label head, mean ADD-S |",
-             "|---" * (len(SETS) + 4) + "|"]
+    with_fresh = any(f.fresh is not None for f in figures.values())
+    fresh_head = f" | S on {' + '.join(FRESH)}" if with_fresh else ""
+    lines = [f"| model | {' | '.join(SETS)} | S | val17m ADD-S | label head, mean ADD-S{fresh_head} |",
+             "|---" * (len(SETS) + 4 + with_fresh) + "|"]
     for name, f in figures.items():
         cells = [f"{f.sets[s][0]:.2f} / {f.sets[s][1]:.2f}" for s in SETS]
         s_add_s, s_add = score(f)
         guards = [f"{g:.2f}" if g is not None else "" for g in (f.moving, f.label_head)]
+        if with_fresh:
+            guards.append("{:.2f} / {:.2f}".format(*fresh_score(f)) if f.fresh is not None else "")
         lines.append(f"| {name} | {' | '.join(cells)} | {s_add_s:.2f} / {s_add:.2f} | {' | '.join(guards)} |")
     return "\n".join(lines) + "\n"
 
@@ -147,7 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--twin", choices=("temporal", "single"), required=True,
                         help="temporal: the guards (val17m, label head) apply too")
     parser.add_argument("--candidate", action="append", required=True, metavar="NAME=CHECKPOINT")
-    parser.add_argument("--reference", required=True, help="the shipped model's figures (a figures.json entry)")
+    parser.add_argument("--reference", required=True,
+                        help="the shipped model's figures (a figures.json entry; where it holds 'fresh': "
+                             "the check on val18 + val38 too)")
     parser.add_argument("--data", default="out/data", help="folder holding the validation sets")
     parser.add_argument("--out", required=True, help="folder for the evaluations, figures.json and table.md")
     parser.add_argument("--lanes", type=int, default=2, help="evaluations at once, one thread each")
@@ -166,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         figures = evaluate({n: Path(c) for n, c in candidates.items()}, Path(args.data), out,
-                           args.twin == "temporal", args.lanes)
+                           args.twin == "temporal", args.lanes, fresh=reference.fresh is not None)
     except (OSError, KeyError, ValueError, DatasetError, RuntimeError) as exc:
         print(f"choose_stage: {exc}", file=sys.stderr)
         return 1

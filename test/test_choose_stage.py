@@ -64,10 +64,34 @@ def test_the_candidate_with_the_higher_sum_is_chosen_even_where_it_fails() -> No
     assert chosen == "bold" and reasons == ["val15 ADD-S 77.00 is more than 1 below 79.00"]
 
 
+FRESH_SEQUENCES = {**SEQUENCES, "val18": 16, "val38": 4}
+FRESH_REFERENCE = dataclasses.replace(REFERENCE, sequences=FRESH_SEQUENCES,
+                                      fresh={"val18": (83.0, 64.0), "val38": (79.0, 56.0)})
+
+
+def test_a_reference_with_fresh_figures_also_judges_the_candidate_on_the_fresh_sets() -> None:
+    passes = dataclasses.replace(_shifted({"val16": (0.5, 0.5)}), sequences=FRESH_SEQUENCES,
+                                 fresh={"val18": (82.8, 64.0), "val38": (80.0, 56.0)})  # weights 16 : 4
+    assert choose_stage.fresh_score(passes) == pytest.approx(((16 * 82.8 + 4 * 80.0) / 20, 62.4))
+    assert choose_stage.failures(passes, FRESH_REFERENCE) == []
+    assert choose_stage.failures(passes, REFERENCE) == []  # no fresh figures in the reference: no check
+    behind = dataclasses.replace(passes, fresh={"val18": (82.8, 64.0), "val38": (79.5, 55.0)})
+    assert choose_stage.failures(behind, FRESH_REFERENCE) == ["fresh S ADD-S 82.14 is below 82.20",
+                                                              "fresh S ADD 62.20 is below 62.40"]
+    unscored = _shifted({"val16": (0.5, 0.5)})
+    assert choose_stage.failures(unscored, FRESH_REFERENCE) == ["fresh sets val18 + val38 missing"]
+
+
+def test_fresh_figures_survive_the_figures_json_round_trip() -> None:
+    again = Figures.from_dict(json.loads(json.dumps(dataclasses.asdict(FRESH_REFERENCE))))
+    assert again == FRESH_REFERENCE
+    assert Figures.from_dict(json.loads(json.dumps(dataclasses.asdict(REFERENCE)))).fresh is None
+
+
 @pytest.fixture(scope="module")
 def validation_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
     data = tmp_path_factory.mktemp("data")
-    for seed, name in enumerate((*choose_stage.SETS, choose_stage.MOVING)):
+    for seed, name in enumerate((*choose_stage.SETS, choose_stage.MOVING, *choose_stage.FRESH)):
         sequences = 2 if name == "val16" else 1
         generate_dataset(data / name, SynthConfig(sequences=sequences, frames=2, seed=seed, width=320, height=240),
                          progress=False, workers=1)
@@ -116,6 +140,31 @@ def test_a_run_writes_the_table_the_verdict_and_the_next_references_figures(vali
     assert again.sets == {name: gained[name] for name in choose_stage.SETS}
     assert again.moving == reference["moving"] - 0.5 and again.label_head == reference["label_head"]
     assert again.sequences == {"val15": 1, "val35": 1, "val16": 2, "val36": 1}
+
+
+def test_a_reference_with_fresh_figures_makes_the_run_score_the_fresh_sets(validation_sets: Path,
+                                                                           tmp_path: Path) -> None:
+    reference = json.loads((REPO / "docs/results/stage_ar/chosen_single.json").read_text())
+    reference["fresh"] = {"val18": [80.0, 59.0], "val38": [78.0, 57.0]}
+    reference["sequences"].update({"val18": 16, "val38": 16})
+    reference_path = tmp_path / "reference.json"
+    reference_path.write_text(json.dumps(reference))
+    out = tmp_path / "single"
+    out.mkdir()
+    for name, (add_s, add) in reference["sets"].items():
+        (out / f"a_{name}_gt.json").write_text(json.dumps({"ALL": {"ADD-S": add_s + 0.5, "ADD": add + 0.5}}))
+    (out / "a_val18_gt.json").write_text(json.dumps({"ALL": {"ADD-S": 80.5, "ADD": 59.5}}))
+    (out / "a_val38_gt.json").write_text(json.dumps({"ALL": {"ADD-S": 77.0, "ADD": 57.0}}))
+    checkpoint = tmp_path / "a.pt"
+    checkpoint.write_bytes(b"")
+    assert choose_stage.main(["--twin", "single", "--candidate", f"a={checkpoint}", "--data", str(validation_sets),
+                              "--reference", str(reference_path), "--out", str(out)]) == 0
+    verdict = json.loads((out / "verdict.json").read_text())
+    # one sequence each in the generated fresh sets: (80.5 + 77.0) / 2 against the reference's 16 : 16
+    assert not verdict["ships"] and verdict["reasons"] == ["fresh S ADD-S 78.75 is below 79.00"]
+    figures = Figures.from_dict(json.loads((out / "figures.json").read_text())["a"])
+    assert figures.fresh == {"val18": (80.5, 59.5), "val38": (77.0, 57.0)}
+    assert "| 78.75 / 58.25 |" in (out / "table.md").read_text()
 
 
 def test_a_missing_checkpoint_is_one_line_and_a_non_zero_exit(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
