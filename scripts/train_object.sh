@@ -108,6 +108,10 @@ fi
 if [ "$level" -ge 12 ]; then
   # and the temporal twin's guard since AL: a pushed object in each sequence (docs/results/stage_aj/)
   synth_once $data/val17m --sequences 8 --frames 60 --seed 17 --moving-object
+  # since AW a passing candidate must also hold on two sets no choice had used before (stage AV's
+  # selection-bias probe: docs/results/stage_av/selection_bias.md; scripts/choose_stage.py FRESH)
+  synth_once $data/val18 --sequences 16 --frames 60 --seed 18
+  synth_once $data/val38 --sequences 16 --frames 60 --seed 38 $hard
 fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started
