@@ -81,9 +81,15 @@
 #   AR the shipAQ twins on AO's scenes for 600 steps, schedule.seed 18, the temporal twin's own Tz
 #      (before the prior's blend) trained in every frame (loss.own_log_tz 0.2) (docs/results/stage_ar/);
 #      stopped and resumed at steps 199 (temporal) and 213 (single-frame);
-#   final  the temporal model shipAQ's (AR's temporal candidates did not pass), the single-frame model the
-#      mean of shipAQ's single-frame twin and AR's last checkpoint (docs/results/stage_ar/validation.md).
-# The steps are where each run was stopped. A, D, T, Z3, AA, AB, AC, AN, AO, AQ and AR were stopped and resumed (--resume); resuming
+#   shipAR  the temporal model shipAQ's (AR's temporal candidates did not pass), the single-frame model the
+#      mean of shipAQ's single-frame twin and AR's last checkpoint (docs/results/stage_ar/validation.md);
+#   (AS to AV shipped neither twin: docs/results/stage_as/ to stage_av/)
+#   AW the shipAR twins on AO's scenes for 600 steps, schedule.seed 22, bf16 autocast, the temporal twin's
+#      Tz-prior gate held (schedule.gate_lr 0) (docs/results/stage_aw/); stopped and resumed at step 550
+#      (temporal);
+#   final  the temporal model shipAR's (AW's temporal candidates did not pass), the single-frame model the
+#      mean of shipAR's single-frame twin and AW's last checkpoint (docs/results/stage_aw/validation.md).
+# The steps are where each run was stopped. A, D, T, Z3, AA, AB, AC, AN, AO, AQ, AR and AW were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -93,7 +99,7 @@ A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
 Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600 AF_STEPS=600
-AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000 AN_STEPS=1000 AO_STEPS=1000 AQ_STEPS=600 AR_STEPS=600
+AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000 AN_STEPS=1000 AO_STEPS=1000 AQ_STEPS=600 AR_STEPS=600 AW_STEPS=600
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -137,7 +143,7 @@ scene_batch $data 201 211 train_new11 train_new9 train_new10
 scene_batch $data 221 231 train_new12 train_new11
 scene_batch $data 241 251 train_new13 train_new12
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR AW; do
   for kind in temporal single; do
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
@@ -196,6 +202,10 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR; do
          extra="$anneal schedule.max_steps=$AR_STEPS schedule.seed=18 clip.clip_length=16 clip.max_step=1"
          extra+=" schedule.batch_size=8"
          if [ $kind = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=5.0e-3 loss.own_log_tz=0.2"; fi ;;
+      AW) out=heldAW init=$runs/shipAR_$kind.pt train=$data/train_new13 lr=5.0e-5 dropout=0 bf16=true
+         extra="$anneal schedule.max_steps=$AW_STEPS schedule.seed=22 schedule.keep_every=200 clip.clip_length=16"
+         extra+=" clip.max_step=1 schedule.batch_size=8"
+         if [ $kind = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=0"; fi ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -244,6 +254,10 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR; do
     cp $runs/shipAO_temporal.pt $runs/shipAQ_temporal.pt
     videopose average $runs/shipAQ_single.pt $runs/shipAO_single.pt $runs/firstAQ_single/last.pt --half
   fi
+  if [ $stage = AR ]; then
+    cp $runs/shipAQ_temporal.pt $runs/shipAR_temporal.pt
+    videopose average $runs/shipAR_single.pt $runs/shipAQ_single.pt $runs/ownAR_single/last.pt --half
+  fi
 done
-cp $runs/shipAQ_temporal.pt videopose_ros/weights/videopose_cpu.pt
-videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/shipAQ_single.pt $runs/ownAR_single/last.pt --half
+cp $runs/shipAR_temporal.pt videopose_ros/weights/videopose_cpu.pt
+videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/shipAR_single.pt $runs/heldAW_single/last.pt --half
