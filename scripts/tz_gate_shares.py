@@ -19,12 +19,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from videopose_ros.backends import open_backend
-from videopose_ros.evaluate import evaluate_dataset
+from videopose_ros.errors import CheckpointError
+from videopose_ros.gate_shares import collect_gate_shares
 from videopose_ros.weights import default_checkpoint
 
 QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9, 0.99)
@@ -55,24 +55,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--json", help="write the summary as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    backend, classes = open_backend(args.checkpoint or default_checkpoint(), "torch", "cpu", "float32", 1)
-    gate = backend.model.heads.tz_gate
-    if gate is None:
-        print(f"tz_gate_shares: {args.checkpoint or default_checkpoint()} has no Tz prior (model.tz_prior)",
-              file=sys.stderr)
+    checkpoint = args.checkpoint or default_checkpoint()
+    backend, classes = open_backend(checkpoint, "torch", "cpu", "float32", 1)
+    try:
+        shares, gaps = collect_gate_shares(backend, classes, args.data, args.split, args.boxes, not args.quiet)
+    except (CheckpointError, ValueError) as exc:
+        print(f"tz_gate_shares: {checkpoint}: {exc}", file=sys.stderr)
         return 2
-    shares: list[torch.Tensor] = []
-    gaps: list[torch.Tensor] = []
-
-    def record(module: torch.nn.Module, inputs: tuple[torch.Tensor, ...], _: torch.Tensor) -> None:
-        share, gap = module.share_and_gap(*inputs)
-        known = inputs[1] > 0
-        shares.append(share[known].detach().float())
-        gaps.append(gap[known].detach().float())
-
-    gate.register_forward_hook(record)
-    evaluate_dataset(backend, classes, args.data, split=args.split, boxes=args.boxes, progress=not args.quiet)
-    report = summary(torch.cat(shares).numpy(), torch.cat(gaps).numpy())
+    report = summary(shares, gaps)
     q = report["share_quantiles"]
     print(f"{report['rois_with_prior']} ROIs with a prior; share quantiles "
           + ", ".join(f"{float(k):g}: {v:.3f}" for k, v in q.items()))
