@@ -62,9 +62,11 @@ def find_shift(median_share_at: Callable[[float], float], target: float, toleran
     low, high = -math.inf, math.inf  # shifts known to give a median below / above the target
     shift, share = 0.0, median_share_at(0.0)
     slope = 1.0
-    for _ in range(tries):
+    for attempt in range(tries + 1):
         if abs(share - target) <= tolerance:
             return shift, share
+        if attempt == tries:
+            break
         if share < target:
             low = shift
         else:
@@ -76,8 +78,6 @@ def find_shift(median_share_at: Callable[[float], float], target: float, toleran
         rise = (_logit(next_share) - _logit(share)) / (step - shift)
         slope = rise if rise > 0 else slope
         shift, share = step, next_share
-    if abs(share - target) <= tolerance:
-        return shift, share
     raise ShiftNotFoundError(f"no shift within {tries} tries brought the median share within {tolerance} of "
                         f"{target} (last: D {shift:.4f}, median {share:.4f})")
 
@@ -99,16 +99,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.by is not None:
             bias = shift_gate(args.source, args.target, args.by, args.half)
         else:
+            biases: dict[float, float] = {}
+
             def median_share_at(by: float) -> float:
                 """The median share of the written checkpoint (float16 where it is stored so)."""
-                shift_gate(args.source, args.target, by, args.half)
+                biases[by] = shift_gate(args.source, args.target, by, args.half)
                 backend, classes = open_backend(args.target, "torch", "cpu", "float32", 1)
                 share = float(np.median(collect_gate_shares(backend, classes, args.data, args.split)[0]))
                 print(f"D {by:.4f}: median share {share:.4f}", flush=True)
                 return share
 
-            by, share = find_shift(median_share_at, args.to_share)
-            bias = shift_gate(args.source, args.target, by, args.half)
+            by, share = find_shift(median_share_at, args.to_share)  # the last shift tried: the one written
+            bias = biases[by]
             print(f"chosen D {by:.4f}: median share {share:.4f} over {args.data}")
     except (CheckpointError, ValueError, OSError) as exc:
         print(f"shift_tz_gate: {exc}", file=sys.stderr)

@@ -40,6 +40,6 @@ def collect_gate_shares(
         evaluate_dataset(backend, classes, data, split=split, boxes=boxes, progress=progress)
     finally:
         handle.remove()
-    if not shares or not sum(len(s) for s in shares):
+    if not any(len(s) for s in shares):
         raise ValueError(f"{data}: no ROI in split {split!r} had a prior (sequences of one frame?)")
     return torch.cat(shares).numpy(), torch.cat(gaps).numpy()
