@@ -87,9 +87,14 @@
 #   AW the shipAR twins on AO's scenes for 600 steps, schedule.seed 22, bf16 autocast, the temporal twin's
 #      Tz-prior gate held (schedule.gate_lr 0) (docs/results/stage_aw/); stopped and resumed at step 550
 #      (temporal);
-#   final  the temporal model shipAR's (AW's temporal candidates did not pass), the single-frame model the
-#      mean of shipAR's single-frame twin and AW's last checkpoint (docs/results/stage_aw/validation.md).
-# The steps are where each run was stopped. A, D, T, Z3, AA, AB, AC, AN, AO, AQ, AR and AW were stopped and resumed (--resume); resuming
+#   shipAW  the temporal model shipAR's (AW's temporal candidates did not pass), the single-frame model the
+#      mean of shipAR's single-frame twin and AW's last checkpoint (docs/results/stage_aw/validation.md);
+#   AY the shipAW single-frame twin on AO's scenes for 1,000 steps, schedule.seed 23 (docs/results/stage_ay/;
+#      stopped and resumed at step 600); the temporal model grafted on it in the same stage did not pass
+#      and is not trained here (`STAGE=AY bash scripts/train_object.sh` has it);
+#   final  the temporal model shipAW's, the single-frame model the mean of shipAW's single-frame twin and
+#      AY's last checkpoint (docs/results/stage_ay/validation.md).
+# The steps are where each run was stopped. A, D, T, Z3, AA, AB, AC, AN, AO, AQ, AR, AW and AY were stopped and resumed (--resume); resuming
 # continues the same schedule, data order and random state.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -99,7 +104,7 @@ A_TEMPORAL=10213 A_SINGLE=10884 D_STEPS=5433
 M_TEMPORAL=843 M_SINGLE=922 N_TEMPORAL=2101 N_SINGLE=2061
 O_TEMPORAL=864 O_SINGLE=939 P_STEPS=1000 T_STEPS=2000 V_STEPS=1000 W_STEPS=1000 X_STEPS=1000 Y_STEPS=1000
 Z_STEPS=1000 Z2_STEPS=1000 Z3_STEPS=1000 AA_STEPS=1000 AB_STEPS=1000 AC_STEPS=1000 AE_STEPS=600 AF_STEPS=600
-AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000 AN_STEPS=1000 AO_STEPS=1000 AQ_STEPS=600 AR_STEPS=600 AW_STEPS=600
+AG_STEPS=1000 AH_STEPS=1000 AI_STEPS=1000 AN_STEPS=1000 AO_STEPS=1000 AQ_STEPS=600 AR_STEPS=600 AW_STEPS=600 AY_STEPS=1000
 data=out/data runs=out/runs
 synth_once $data/train_obj --sequences 400 --frames 30 --seed 11 --width 320 --height 240
 synth_once $data/val_obj --sequences 4 --frames 60 --seed 12
@@ -143,8 +148,9 @@ scene_batch $data 201 211 train_new11 train_new9 train_new10
 scene_batch $data 221 231 train_new12 train_new11
 scene_batch $data 241 251 train_new13 train_new12
 anneal="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-6"
-for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR AW; do
+for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR AW AY; do
   for kind in temporal single; do
+    [ $stage = AY ] && [ $kind = temporal ] && continue
     temporal=rnn dropout=0.3 bf16=false m_steps=$M_TEMPORAL n_steps=$N_TEMPORAL o_steps=$O_TEMPORAL
     [ $kind = single ] && temporal=none dropout=0 m_steps=$M_SINGLE n_steps=$N_SINGLE o_steps=$O_SINGLE
     case $stage in
@@ -206,6 +212,9 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR AW; d
          extra="$anneal schedule.max_steps=$AW_STEPS schedule.seed=22 schedule.keep_every=200 clip.clip_length=16"
          extra+=" clip.max_step=1 schedule.batch_size=8"
          if [ $kind = temporal ]; then extra+=" model.tz_prior=true schedule.gate_lr=0"; fi ;;
+      AY) out=graftAY init=$runs/shipAW_$kind.pt train=$data/train_new13 lr=5.0e-5 dropout=0 bf16=true
+         extra="$anneal schedule.max_steps=$AY_STEPS schedule.seed=23 schedule.keep_every=200 clip.clip_length=16"
+         extra+=" clip.max_step=1 schedule.batch_size=8" ;;
     esac
     videopose train --config config/train_cpu_object.yaml --out $runs/${out}_$kind --quiet model.temporal=$temporal \
       schedule.threads=1 schedule.bf16=$bf16 schedule.clips_per_epoch=1600 schedule.init_from=$init \
@@ -258,6 +267,10 @@ for stage in M N O P T V W X Y Z Z2 Z3 AA AB AC AE AF AG AH AI AN AO AQ AR AW; d
     cp $runs/shipAQ_temporal.pt $runs/shipAR_temporal.pt
     videopose average $runs/shipAR_single.pt $runs/shipAQ_single.pt $runs/ownAR_single/last.pt --half
   fi
+  if [ $stage = AW ]; then
+    cp $runs/shipAR_temporal.pt $runs/shipAW_temporal.pt
+    videopose average $runs/shipAW_single.pt $runs/shipAR_single.pt $runs/heldAW_single/last.pt --half
+  fi
 done
-cp $runs/shipAR_temporal.pt videopose_ros/weights/videopose_cpu.pt
-videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/shipAR_single.pt $runs/heldAW_single/last.pt --half
+cp $runs/shipAW_temporal.pt videopose_ros/weights/videopose_cpu.pt
+videopose average videopose_ros/weights/videopose_cpu_single.pt $runs/shipAW_single.pt $runs/graftAY_single/last.pt --half
