@@ -9,8 +9,9 @@ from torch.utils.data import default_collate
 
 from videopose_ros.data.clips import ClipConfig, YCBVideoClips
 from videopose_ros.data.synthetic import SynthConfig, generate_dataset
-from videopose_ros.model import ModelConfig, VideoPose
+from videopose_ros.model import CPU, ModelConfig, VideoPose
 from videopose_ros.train import class_points, clip_loss, make_optimizer, make_scheduler, symmetric_mask
+from videopose_ros.train_config import ScheduleConfig, TrainConfig
 
 TINY = ModelConfig(input_height=96, input_width=128, width=0.125, embed_channels=8, decoder_channels=8,
                    memory_channels=8, fused_channels=16, head_width=64)
@@ -70,6 +71,38 @@ def test_paper_optimiser_and_schedule() -> None:
         scheduler.step()
     assert rates[4] == 5e-4 and rates[5] == pytest.approx(4e-4) and rates[10] == pytest.approx(3.2e-4)
     assert min(rates) == pytest.approx(1e-6) and rates[-1] == pytest.approx(1e-6)
+
+
+def test_the_temporal_block_trains_at_its_own_rate_through_the_schedule() -> None:
+    """``schedule.temporal_lr``: Adam's first step moves every weight by its group's rate (the
+    normalised step is the gradient's sign), the temporal block's at its own, the rest at lr; the
+    annealed schedule keeps the ratio."""
+    model = VideoPose(TINY)
+    optimizer = make_optimizer(model, lr=1e-4, weight_decay=0.0, temporal_lr=1e-3)
+    temporal = {id(p) for p in model.temporal.parameters()}
+    assert [g["lr"] for g in optimizer.param_groups] == [1e-4, 1e-3]
+    assert {id(p) for p in optimizer.param_groups[1]["params"]} == temporal
+    assert sum(len(g["params"]) for g in optimizer.param_groups) == len(list(model.parameters()))
+    scheduler = make_scheduler(optimizer, decay=0.6, every=1, floor=1e-6)
+    before = {name: p.detach().clone() for name, p in model.named_parameters()}
+    sum(((p + 0.37) ** 2).sum() for p in model.parameters()).backward()  # no weight at its minimum
+    optimizer.step()
+    for name, p in model.named_parameters():
+        rate = 1e-3 if id(p) in temporal else 1e-4
+        torch.testing.assert_close((p - before[name]).abs(), torch.full_like(p, rate), rtol=1e-3, atol=0)
+    for _ in range(3):
+        scheduler.step()
+    assert optimizer.param_groups[0]["lr"] == pytest.approx(1e-4 * 0.6 ** 3)
+    assert optimizer.param_groups[1]["lr"] == pytest.approx(1e-3 * 0.6 ** 3)
+
+
+def test_a_temporal_rate_needs_a_temporal_block() -> None:
+    single = ModelConfig(**{**CPU.to_dict(), "temporal": "none", "tz_prior": False})
+    with pytest.raises(ValueError, match=r"temporal_lr sets the rate of the temporal block"):
+        TrainConfig(model=single, schedule=ScheduleConfig(temporal_lr=1e-3))
+    with pytest.raises(ValueError, match=r"temporal_lr is a learning rate"):
+        TrainConfig(model=CPU, schedule=ScheduleConfig(temporal_lr=-1e-3))
+    assert TrainConfig(model=CPU, schedule=ScheduleConfig(temporal_lr=1e-3)).schedule.temporal_lr == 1e-3
 
 
 def test_frozen_encoder_parameters_are_left_out_of_the_optimiser() -> None:

@@ -104,17 +104,19 @@ def feature_dropout_mask(shape: tuple[int, ...], rate: float, seed: int) -> torc
 
 def make_optimizer(
     model: torch.nn.Module, lr: float = LEARNING_RATE, weight_decay: float = WEIGHT_DECAY,
-    gate_lr: float | None = None,
+    gate_lr: float | None = None, temporal_lr: float | None = None,
 ) -> torch.optim.Optimizer:
     """Adam with the paper's learning rate and weight decay, over the parameters that train; with
-    ``gate_lr``, the Tz prior's gate (``heads.tz_gate``) in a second group at that rate."""
-    gate = getattr(getattr(model, "heads", None), "tz_gate", None)
-    if gate_lr is None or gate is None:
-        return torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr, weight_decay=weight_decay)
-    fast = {id(p) for p in gate.parameters()}
-    rest = [p for p in model.parameters() if p.requires_grad and id(p) not in fast]
-    return torch.optim.Adam([{"params": rest}, {"params": list(gate.parameters()), "lr": gate_lr}],
-                            lr=lr, weight_decay=weight_decay)
+    ``gate_lr``, the Tz prior's gate (``heads.tz_gate``) in a group of its own at that rate, and
+    with ``temporal_lr`` the temporal block (``temporal``, a grafted memory's zero-started input
+    weights among them) in another. The first group is always the rest, at ``lr``."""
+    own_rates = [(getattr(getattr(model, "heads", None), "tz_gate", None), gate_lr),
+                 (getattr(model, "temporal", None), temporal_lr)]
+    groups = [{"params": [param for param in module.parameters() if param.requires_grad], "lr": rate}
+              for module, rate in own_rates if module is not None and rate is not None]
+    grouped = {id(param) for group in groups for param in group["params"]}
+    rest = [param for param in model.parameters() if param.requires_grad and id(param) not in grouped]
+    return torch.optim.Adam([{"params": rest}, *groups], lr=lr, weight_decay=weight_decay)
 
 
 def make_scheduler(

@@ -51,6 +51,9 @@ class ScheduleConfig:
     # model.tz_prior: the rate of the prior's gate, new weights beside warm-started ones that a
     # fine-tune's small rate would barely move (None: lr; 0 holds a warm-started gate as it is)
     gate_lr: float | None = None
+    # the temporal block's rate (None: lr): a memory grafted on a single-frame twin starts with its
+    # input weights at zero, and a fine-tune's annealed rate moves them by a few thousandths (stage AY)
+    temporal_lr: float | None = None
     # per object and frame after a clip's first, the chance that its pooled features are zeroed, so
     # that the pose must come from the warped memory: an objective that needs the memory (0: off)
     feature_dropout: float = 0.0
@@ -83,6 +86,11 @@ class TrainConfig:
         if self.schedule.gate_lr is not None and self.schedule.gate_lr < 0:
             raise ValueError(f"schedule.gate_lr is a learning rate (0 holds the gate): it must be >= 0, got "
                              f"{self.schedule.gate_lr}")
+        if self.schedule.temporal_lr is not None and self.model.temporal == "none":
+            raise ValueError("schedule.temporal_lr sets the rate of the temporal block: model.temporal is none")
+        if self.schedule.temporal_lr is not None and self.schedule.temporal_lr < 0:
+            raise ValueError(f"schedule.temporal_lr is a learning rate: it must be >= 0, got "
+                             f"{self.schedule.temporal_lr}")
         if self.loss.first_frame <= 0:
             raise ValueError(f"loss.first_frame is the weight of a clip's first frame: it must be > 0, got "
                              f"{self.loss.first_frame}")

@@ -206,7 +206,7 @@ def train(config: TrainConfig, out_dir: str | Path, resume: str | Path | None = 
     if len(classes) != config.model.num_classes:
         raise ValueError(f"{config.data.root}: {len(classes)} classes, the model has {config.model.num_classes}")
     model = VideoPose(config.model)
-    optimizer = make_optimizer(model, sched.lr, sched.weight_decay, sched.gate_lr)
+    optimizer = make_optimizer(model, sched.lr, sched.weight_decay, sched.gate_lr, sched.temporal_lr)
     scheduler = make_scheduler(optimizer, sched.lr_decay, sched.lr_decay_every, sched.lr_floor)
     run = Progress()
     if state is None and sched.init_from:
