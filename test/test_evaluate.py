@@ -34,7 +34,7 @@ from videopose_ros.evaluate import (
 from videopose_ros.geometry import matrix_to_quat
 from videopose_ros.inference.engine import PoseEstimator
 from videopose_ros.inference.frames import DEFAULT_ROI_GROWTH, ObjectPose
-from videopose_ros.metrics import ResultsTable
+from videopose_ros.metrics import SYMMETRIC_CLASSES, ResultsTable
 from videopose_ros.model import ModelConfig, VideoPose
 from videopose_ros.model.checkpoint import save_checkpoint
 
@@ -196,6 +196,9 @@ def test_eval_command_writes_the_table_and_refuses_a_bad_checkpoint(synthetic_ro
     report = json.loads(out.read_text())
     assert set(report["ALL"]) == {"ADD", "ADD-S", "ADD(-S)", "<2cm", "count"}
     assert sum(row["count"] for row in report["by_age"].values()) == report["ALL"]["count"]
+    symmetric = {name for name, row in report["classes"].items() if row["count"] and name in SYMMETRIC_CLASSES}
+    assert report["by_symmetry"]["symmetric"]["count"] == sum(report["classes"][n]["count"] for n in symmetric)
+    assert sum(row["count"] for row in report["by_symmetry"].values()) == report["ALL"]["count"]
     for name in ("accuracy_ALL.png", "accuracy_per_class.png"):
         assert cv2.imread(str(tmp_path / "plots" / name)) is not None
     (tmp_path / "broken.pt").write_bytes(b"not a checkpoint")

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from videopose_ros import metrics as m
@@ -68,6 +70,32 @@ def test_auc_is_the_area_under_the_empirical_accuracy_curve() -> None:
 
 def test_share_below_two_centimetres() -> None:
     assert m.share_below([0.01, 0.019999, 0.02, math.inf]) == pytest.approx(50.0)
+
+
+_CLASSES = ["002_master_chef_can", "011_banana", "024_bowl", "061_foam_brick"]
+_ERRORS = st.lists(st.one_of(st.floats(0.0, 0.2), st.just(math.inf)), min_size=0, max_size=12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.fixed_dictionaries({name: st.tuples(_ERRORS, _ERRORS) for name in _CLASSES}))
+def test_by_symmetry_rows_are_the_auc_of_each_groups_pooled_errors(errors) -> None:
+    """Each group's row is what the toolbox AUC gives on the group's errors pooled (ADD(-S): ADD-S
+    for the symmetric group, ADD for the other), not a mean of the classes' AUCs."""
+    table = m.ResultsTable(classes=_CLASSES)
+    for name, (add_errors, adds_errors) in errors.items():
+        for add_error, adds_error in zip(add_errors, adds_errors, strict=False):
+            table.add_result(name, add_error, adds_error)
+    rows = table.by_symmetry()
+    for group, symmetric in (("symmetric", True), ("asymmetric", False)):
+        pairs = [pair for name, (a, s) in errors.items() if (name in m.SYMMETRIC_CLASSES) == symmetric
+                 for pair in zip(a, s, strict=False)]
+        add_errors, adds_errors = [a for a, _ in pairs], [s for _, s in pairs]
+        row = rows[group]
+        assert row["count"] == len(pairs)
+        assert row["ADD"] == pytest.approx(m.auc(add_errors))
+        assert row["ADD-S"] == pytest.approx(m.auc(adds_errors))
+        assert row["ADD(-S)"] == pytest.approx(m.auc(adds_errors if symmetric else add_errors))
+    assert rows["symmetric"]["count"] + rows["asymmetric"]["count"] == table.summary()["ALL"]["count"]
 
 
 def test_results_table_layout_and_symmetric_choice() -> None:

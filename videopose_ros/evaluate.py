@@ -120,9 +120,10 @@ class EvalResult:
         return out
 
     def to_dict(self) -> dict:
-        """``ResultsTable``'s layout plus the label IoU (where label maps were scored), the proposal
-        recall and speed."""
+        """``ResultsTable``'s layout plus the symmetric and the asymmetric classes' pooled rows, the
+        label IoU (where label maps were scored), the proposal recall and speed."""
         out = self.table.summary()
+        out["by_symmetry"] = self.table.by_symmetry()
         if self.label_iou.union:
             out["label_mIoU"] = self.label_iou.mean()
         if self.boxes == "predicted":

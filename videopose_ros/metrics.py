@@ -130,6 +130,21 @@ class ResultsTable:
             all_chosen += chosen
         return {"classes": rows, "ALL": self._row(all_add, all_adds, all_chosen)}
 
+    def by_symmetry(self) -> dict[str, dict[str, float]]:
+        """The ALL row of the symmetric classes' objects and of the others', each pooled from their
+        errors (an AUC of pooled errors is not the count-weighted mean of the classes' AUCs):
+        ``{"symmetric": {...}, "asymmetric": {...}}``."""
+        rows = {}
+        for group, symmetric in (("symmetric", True), ("asymmetric", False)):
+            add_errors: list[float] = []
+            adds_errors: list[float] = []
+            for name, errs in self._errors.items():
+                if (name in self.symmetric) == symmetric:
+                    add_errors += errs.add
+                    adds_errors += errs.adds
+            rows[group] = self._row(add_errors, adds_errors, adds_errors if symmetric else add_errors)
+        return rows
+
     def to_json(self) -> str:
         return json.dumps(self.summary(), indent=2)
 
