@@ -116,34 +116,29 @@ class ResultsTable:
             "count": len(add_errors),
         }
 
+    def _pooled_row(self, names: Iterable[str]) -> dict[str, float]:
+        """One row from the errors of ``names``' objects pooled (ADD-S chosen for the symmetric ones)."""
+        add_errors: list[float] = []
+        adds_errors: list[float] = []
+        chosen: list[float] = []
+        for name in names:
+            errs = self._errors[name]
+            add_errors += errs.add
+            adds_errors += errs.adds
+            chosen += errs.adds if name in self.symmetric else errs.add
+        return self._row(add_errors, adds_errors, chosen)
+
     def summary(self) -> dict:
         """``{"classes": {name: {ADD, ADD-S, ADD(-S), <2cm, count}}, "ALL": {...}}``, AUCs in percent."""
-        rows: dict[str, dict[str, float]] = {}
-        all_add: list[float] = []
-        all_adds: list[float] = []
-        all_chosen: list[float] = []
-        for name, errs in self._errors.items():
-            chosen = errs.adds if name in self.symmetric else errs.add
-            rows[name] = self._row(errs.add, errs.adds, chosen)
-            all_add += errs.add
-            all_adds += errs.adds
-            all_chosen += chosen
-        return {"classes": rows, "ALL": self._row(all_add, all_adds, all_chosen)}
+        rows = {name: self._pooled_row([name]) for name in self._errors}
+        return {"classes": rows, "ALL": self._pooled_row(self._errors)}
 
     def by_symmetry(self) -> dict[str, dict[str, float]]:
         """The ALL row of the symmetric classes' objects and of the others', each pooled from their
         errors (an AUC of pooled errors is not the count-weighted mean of the classes' AUCs):
         ``{"symmetric": {...}, "asymmetric": {...}}``."""
-        rows = {}
-        for group, symmetric in (("symmetric", True), ("asymmetric", False)):
-            add_errors: list[float] = []
-            adds_errors: list[float] = []
-            for name, errs in self._errors.items():
-                if (name in self.symmetric) == symmetric:
-                    add_errors += errs.add
-                    adds_errors += errs.adds
-            rows[group] = self._row(add_errors, adds_errors, adds_errors if symmetric else add_errors)
-        return rows
+        return {group: self._pooled_row([name for name in self._errors if (name in self.symmetric) == symmetric])
+                for group, symmetric in (("symmetric", True), ("asymmetric", False))}
 
     def to_json(self) -> str:
         return json.dumps(self.summary(), indent=2)
