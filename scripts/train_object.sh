@@ -6,7 +6,7 @@
 #   STAGE=A bash scripts/train_object.sh   # the object branch, temporal block and heads alone (no encoder)
 #   STAGE=D bash scripts/train_object.sh   # the encoder and decoders alone (depth, labels), one run for both twins
 #   STAGE=B bash scripts/train_object.sh   # everything jointly, from stage A's pose and stage D's dense weights
-#   STAGE=H ... BB bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
+#   STAGE=H ... BC bash scripts/train_object.sh  # continuations of the shipped twins, one line each in
 #                                              # `continuation` below (docs/training.md has each one's result)
 # Checkpoints and logs go to out/runs/ (ignored by git). Hours on two cores. Where out/runs/ is lost
 # (a new machine), stage A starts from the shipped weights, which are this model (its recipe so far:
@@ -26,9 +26,9 @@ STAGE="${STAGE:-A}"
 # (train_mix7), 9 + seeds 161 and 171 (train_mix8). AE and AF read one new batch alone (seeds 161
 # and 171 as train_new9; 181 and 191 as train_new10), AG both and seeds 201 and 211 (train_new11),
 # AH those and seeds 221 and 231 (train_new12), as AI and AL to AN: no other training set is made for them.
-# AO reads those and seeds 241 and 251 (train_new13), as AP to BB.
+# AO reads those and seeds 241 and 251 (train_new13), as AP to BC.
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12 [AL]=12 [AM]=12 [AN]=12 [AO]=13 [AP]=13 [AQ]=13 [AR]=13 [AS]=13 [AT]=13 [AU]=13 [AW]=13 [AY]=13 [AZ]=13 [BA]=13 [BB]=13)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12 [AL]=12 [AM]=12 [AN]=12 [AO]=13 [AP]=13 [AQ]=13 [AR]=13 [AS]=13 [AT]=13 [AU]=13 [AW]=13 [AY]=13 [AZ]=13 [BA]=13 [BB]=13 [BC]=13)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -54,6 +54,7 @@ newest[AY]="${newest[AO]}"
 newest[AZ]="${newest[AO]}"
 newest[BA]="${newest[AO]}"
 newest[BB]="${newest[AO]}"
+newest[BC]="${newest[AO]}"
 newest_only=false; [ -n "${newest[$STAGE]:-}" ] && newest_only=true
 # does this stage read the training scenes of level $1 (or a set that holds them)?
 needs() { [ "$level" -ge "$1" ] && ! $newest_only; }
@@ -134,7 +135,7 @@ fi
 shipped_twin() {  # $1: temporal | single
   if [ "$1" = single ]; then echo videopose_ros/weights/videopose_cpu_single.pt; else echo videopose_ros/weights/videopose_cpu.pt; fi
 }
-# A continuation (stages H-BB) for one twin ($1: temporal | single): sets where it writes (out), its
+# A continuation (stages H-BC) for one twin ($1: temporal | single): sets where it writes (out), its
 # scenes (train), rate (lr), feature dropout, start (init: the shipped twin unless `from RUN` finds
 # that run's last checkpoint) and extra overrides (extra).
 continuation() {
@@ -289,6 +290,12 @@ continuation() {
     BB) out=lowrestBB train=$data/train_new13 lr=5.0e-6 init=$runs/lowrestBA_$kind/last.pt
         extra="$anneal schedule.max_steps=1000 schedule.seed=26 schedule.keep_every=200 $clips16 $prior"
         if [ "$kind" = temporal ]; then extra+=" schedule.temporal_lr=2.5e-4"; fi ;;
+    # BA's recipe from BA's ends again, the temporal block and the gate at 0.4 of BB's rates, seed 27:
+    # BB, back at the full rate from BA's end, moved the memory's input weights most in its first
+    # 200 steps and lost 0.3 ADD-S, so do smaller steps around BA's end keep its gain? Needs stage BA's runs.
+    BC) out=smallstepBC train=$data/train_new13 lr=5.0e-6 init=$runs/lowrestBA_$kind/last.pt
+        extra="$anneal schedule.max_steps=1000 schedule.seed=27 schedule.keep_every=200 $clips16 $prior"
+        if [ "$kind" = temporal ]; then extra+=" schedule.temporal_lr=1.0e-4 schedule.gate_lr=2.0e-3"; fi ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
