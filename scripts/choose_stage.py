@@ -16,9 +16,13 @@ itself chosen on those sets, among many candidates, so it is favoured there
 (`docs/results/stage_av/selection_bias.md`): where ``--reference`` also holds figures on two sets
 that no choice has used (``fresh``: val18 and val38), every candidate is scored there too, and
 the chosen one ships only if its S over those (weighted by sequences) is not below the
-reference's in ADD-S or in ADD (stage AW's rule on). Writes
+reference's in ADD-S or in ADD (stage AW's rule on). ``--metric "ADD(-S)"`` puts the protocol's
+ADD(-S) (ADD-S for the symmetric classes) wherever the rule says ADD (stage BC's rule on,
+`docs/results/stage_bc/decision_rule.md`); the reference's figures must be in the same metric, so
+``--reference-checkpoint`` measures the shipped model in the same run instead of reading them. Writes
 ``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
-the next stage's reference), ``table.md`` and ``verdict.json`` (what scripts/ship_stage.py reads).
+the next stage's reference; a measured reference is there too, as ``shipped``), ``table.md`` and
+``verdict.json`` (what scripts/ship_stage.py reads).
 Each evaluation's JSON also holds its scores by frame index in the sequence (``by_age``).
 """
 
@@ -41,6 +45,8 @@ MOVING = "val17m"  # the temporal twin's guard: a pushed object
 LABEL_HEAD = ("val15", "val35")  # the temporal twin's guard: label-head boxes
 TOLERANCE = 1.0  # AUC points a set or a guard may lose
 FRESH = ("val18", "val38")  # never used to choose: the check against a favoured reference
+METRICS = ("ADD", "ADD(-S)")  # the figure judged beside ADD-S
+REFERENCE_NAME = "shipped"  # the evaluations' name for a reference measured with --reference-checkpoint
 AGE_EDGES = ("15", "35")  # each evaluation also scores frames 1-15, 16-35 and 36 on apart (stage AS's report)
 
 
@@ -55,13 +61,14 @@ class Figures:
     moving: float | None = None
     label_head: float | None = None
     fresh: dict[str, tuple[float, float]] | None = None
+    metric: str = "ADD"  # the second figure of each pair: ADD, or ADD(-S)
 
     @classmethod
     def from_dict(cls, values: dict) -> Figures:
         fresh = values.get("fresh")
         return cls({k: tuple(v) for k, v in values["sets"].items()}, dict(values["sequences"]),
                    values.get("moving"), values.get("label_head"),
-                   None if fresh is None else {k: tuple(v) for k, v in fresh.items()})
+                   None if fresh is None else {k: tuple(v) for k, v in fresh.items()}, values.get("metric", "ADD"))
 
 
 def score(figures: Figures) -> tuple[float, float]:
@@ -77,13 +84,16 @@ def fresh_score(figures: Figures) -> tuple[float, float]:
 
 
 def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANCE) -> list[str]:
-    """Why ``candidate`` may not replace ``reference`` (empty: it may)."""
+    """Why ``candidate`` may not replace ``reference`` (empty: it may); both must be in one metric."""
+    if candidate.metric != reference.metric:
+        raise ValueError(f"the candidate's figures are in {candidate.metric}, the reference's in {reference.metric}")
+    metrics = ("ADD-S", candidate.metric)
     reasons = []
-    for metric, mine, theirs in zip(("ADD-S", "ADD"), score(candidate), score(reference), strict=True):
+    for metric, mine, theirs in zip(metrics, score(candidate), score(reference), strict=True):
         if mine <= theirs:
             reasons.append(f"S {metric} {mine:.2f} is not above {theirs:.2f}")
     for name in SETS:
-        for metric, mine, theirs in zip(("ADD-S", "ADD"), candidate.sets[name], reference.sets[name], strict=True):
+        for metric, mine, theirs in zip(metrics, candidate.sets[name], reference.sets[name], strict=True):
             if mine < theirs - tolerance:
                 reasons.append(f"{name} {metric} {mine:.2f} is more than {tolerance:g} below {theirs:.2f}")
     for guard in ("moving", "label_head"):
@@ -98,15 +108,14 @@ def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANC
         if candidate.fresh is None:
             reasons.append(f"fresh sets {' + '.join(FRESH)} missing")
         else:
-            for metric, mine, theirs in zip(("ADD-S", "ADD"), fresh_score(candidate), fresh_score(reference),
-                                            strict=True):
+            for metric, mine, theirs in zip(metrics, fresh_score(candidate), fresh_score(reference), strict=True):
                 if mine < theirs:
                     reasons.append(f"fresh S {metric} {mine:.2f} is below {theirs:.2f}")
     return reasons
 
 
 def choose(candidates: dict[str, Figures], reference: Figures) -> tuple[str, list[str]]:
-    """The candidate with the highest S of ADD-S + ADD and why it may not ship (empty: it ships)."""
+    """The candidate with the highest S of ADD-S + ADD (or ADD(-S)) and why it may not ship (empty: it ships)."""
     best = max(candidates, key=lambda name: sum(score(candidates[name])))
     return best, failures(candidates[best], reference)
 
@@ -121,15 +130,17 @@ def _evaluate(job: tuple[Path, Path, Path, str]) -> None:
         raise RuntimeError(f"{' '.join(command)}: {(done.stderr.strip().splitlines() or ['failed'])[-1]}")
 
 
-def _all_add_s_and_add(path: Path) -> tuple[float, float]:
+def _all_row(path: Path, metric: str) -> tuple[float, float]:
     row = json.loads(path.read_text())["ALL"]
-    return row["ADD-S"], row["ADD"]
+    if metric not in row:
+        raise ValueError(f"{path}: its ALL row has no {metric}")
+    return row["ADD-S"], row[metric]
 
 
 def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool, lanes: int,
-             fresh: bool = False) -> dict[str, Figures]:
-    """Run (or reuse) every evaluation the rule needs and collect each candidate's figures
-    (``fresh``: on the ``FRESH`` sets too)."""
+             fresh: bool = False, metric: str = "ADD") -> dict[str, Figures]:
+    """Run (or reuse) every evaluation the rule needs and collect each candidate's figures, ADD-S and
+    ``metric`` (``fresh``: on the ``FRESH`` sets too)."""
     fresh_sets = FRESH if fresh else ()
     sets = SETS + ((MOVING,) if temporal else ()) + fresh_sets
     sequences = {}
@@ -150,19 +161,22 @@ def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool,
     for name in candidates:
         moving = label_head = None
         if temporal:
-            moving = _all_add_s_and_add(paths[name, MOVING, "gt"])[0]
-            label_head = sum(_all_add_s_and_add(paths[name, s, "predicted"])[0] for s in LABEL_HEAD) / len(LABEL_HEAD)
-        figures[name] = Figures({s: _all_add_s_and_add(paths[name, s, "gt"]) for s in SETS},
+            moving = _all_row(paths[name, MOVING, "gt"], metric)[0]
+            label_head = sum(_all_row(paths[name, s, "predicted"], metric)[0] for s in LABEL_HEAD) / len(LABEL_HEAD)
+        figures[name] = Figures({s: _all_row(paths[name, s, "gt"], metric) for s in SETS},
                                 {s: sequences[s] for s in SETS + fresh_sets}, moving, label_head,
-                                {s: _all_add_s_and_add(paths[name, s, "gt"]) for s in fresh_sets} if fresh else None)
+                                {s: _all_row(paths[name, s, "gt"], metric) for s in fresh_sets} if fresh else None,
+                                metric)
     return figures
 
 
 def table(figures: dict[str, Figures]) -> str:
-    """The validation table, one row a model."""
+    """The validation table, one row a model, under a line naming its figures."""
     with_fresh = any(f.fresh is not None for f in figures.values())
     fresh_head = f" | S on {' + '.join(FRESH)}" if with_fresh else ""
-    lines = [f"| model | {' | '.join(SETS)} | S | val17m ADD-S | label head, mean ADD-S{fresh_head} |",
+    metric = next(iter(figures.values())).metric
+    lines = [f"ADD-S / {metric}, ground-truth boxes; guards: ADD-S", "",
+             f"| model | {' | '.join(SETS)} | S | val17m ADD-S | label head, mean ADD-S{fresh_head} |",
              "|---" * (len(SETS) + 4 + with_fresh) + "|"]
     for name, f in figures.items():
         cells = [f"{f.sets[s][0]:.2f} / {f.sets[s][1]:.2f}" for s in SETS]
@@ -179,9 +193,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--twin", choices=("temporal", "single"), required=True,
                         help="temporal: the guards (val17m, label head) apply too")
     parser.add_argument("--candidate", action="append", required=True, metavar="NAME=CHECKPOINT")
-    parser.add_argument("--reference", required=True,
-                        help="the shipped model's figures (a figures.json entry; where it holds 'fresh': "
-                             "the check on val18 + val38 too)")
+    references = parser.add_mutually_exclusive_group(required=True)
+    references.add_argument("--reference",
+                            help="the shipped model's figures (a figures.json entry; where it holds 'fresh': "
+                                 "the check on val18 + val38 too)")
+    references.add_argument("--reference-checkpoint",
+                            help="the shipped model itself: measured here like a candidate (named 'shipped'), "
+                                 "on val18 + val38 too")
+    parser.add_argument("--metric", choices=METRICS, default="ADD",
+                        help="the figure judged beside ADD-S (default ADD; ADD(-S) from stage BC on)")
     parser.add_argument("--data", default="out/data", help="folder holding the validation sets")
     parser.add_argument("--out", required=True, help="folder for the evaluations, figures.json and table.md")
     parser.add_argument("--lanes", type=int, default=2, help="evaluations at once, one thread each")
@@ -191,20 +211,32 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         print(f"choose_stage: --candidate wants NAME=CHECKPOINT, got {args.candidate}", file=sys.stderr)
         return 2
-    for name, checkpoint in candidates.items():
+    if REFERENCE_NAME in candidates:
+        print(f"choose_stage: the candidate name {REFERENCE_NAME!r} is the reference's", file=sys.stderr)
+        return 2
+    measured = {} if args.reference_checkpoint is None else {REFERENCE_NAME: args.reference_checkpoint}
+    for name, checkpoint in {**candidates, **measured}.items():
         if not Path(checkpoint).is_file():
             print(f"choose_stage: {checkpoint}: no such checkpoint (candidate {name})", file=sys.stderr)
             return 2
+    temporal, out = args.twin == "temporal", Path(args.out)
     try:
-        reference = Figures.from_dict(json.loads(Path(args.reference).read_text()))
-        out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
+        if args.reference is None:
+            reference = evaluate({REFERENCE_NAME: Path(args.reference_checkpoint)}, Path(args.data), out, temporal,
+                                 args.lanes, fresh=True, metric=args.metric)[REFERENCE_NAME]
+        else:
+            reference = Figures.from_dict(json.loads(Path(args.reference).read_text()))
+            if reference.metric != args.metric:
+                raise ValueError(f"{args.reference}: its figures are in {reference.metric}, not {args.metric} "
+                                 "(--reference-checkpoint measures the shipped model)")
         figures = evaluate({n: Path(c) for n, c in candidates.items()}, Path(args.data), out,
-                           args.twin == "temporal", args.lanes, fresh=reference.fresh is not None)
+                           temporal, args.lanes, fresh=reference.fresh is not None, metric=args.metric)
     except (OSError, KeyError, ValueError, DatasetError, RuntimeError) as exc:
         print(f"choose_stage: {exc}", file=sys.stderr)
         return 1
-    (out / "figures.json").write_text(json.dumps({n: asdict(f) for n, f in figures.items()}, indent=2) + "\n")
+    written = {**figures, **({REFERENCE_NAME: reference} if measured else {})}
+    (out / "figures.json").write_text(json.dumps({n: asdict(f) for n, f in written.items()}, indent=2) + "\n")
     text = table({"reference": reference, **figures})
     best, reasons = choose(figures, reference)
     verdict = f"chosen: {best}; " + ("it ships" if not reasons else "it does not ship: " + "; ".join(reasons))

@@ -88,6 +88,28 @@ def test_fresh_figures_survive_the_figures_json_round_trip() -> None:
     assert Figures.from_dict(json.loads(json.dumps(dataclasses.asdict(REFERENCE)))).fresh is None
 
 
+PROTOCOL_REFERENCE = dataclasses.replace(REFERENCE, metric="ADD(-S)")
+
+
+def test_with_the_protocol_metric_the_rule_judges_and_names_add_s_and_add_minus_s() -> None:
+    behind = dataclasses.replace(_shifted({"val16": (0.6, -1.2)}), metric="ADD(-S)")
+    assert choose_stage.failures(behind, PROTOCOL_REFERENCE) == [
+        "S ADD(-S) 56.27 is not above 56.67", "val16 ADD(-S) 57.80 is more than 1 below 59.00"]
+    assert choose_stage.failures(dataclasses.replace(behind, sets=_shifted({"val16": (0.6, 0.6)}).sets),
+                                 PROTOCOL_REFERENCE) == []
+
+
+def test_figures_in_different_metrics_are_not_compared() -> None:
+    with pytest.raises(ValueError, match=r"in ADD\(-S\), the reference's in ADD$"):
+        choose_stage.failures(PROTOCOL_REFERENCE, REFERENCE)
+
+
+def test_the_metric_survives_the_figures_json_round_trip_and_old_figures_are_add() -> None:
+    assert Figures.from_dict(json.loads(json.dumps(dataclasses.asdict(PROTOCOL_REFERENCE)))) == PROTOCOL_REFERENCE
+    old = {k: v for k, v in dataclasses.asdict(REFERENCE).items() if k != "metric"}
+    assert Figures.from_dict(old).metric == "ADD"
+
+
 @pytest.fixture(scope="module")
 def validation_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
     data = tmp_path_factory.mktemp("data")
@@ -113,6 +135,13 @@ def test_the_figures_are_the_evaluations_all_rows_and_a_stopped_run_resumes(vali
         assert figures.sets[name] == (report["ALL"]["ADD-S"], report["ALL"]["ADD"])
         assert report["checkpoint"] == str(checkpoint) and report["frames_run"] == 2 * figures.sequences[name]
         assert report["by_age"]["1-15"]["count"] == report["ALL"]["count"]  # 2 frames a sequence: one bin
+    (out / "shipped_val36_gt.json").write_text(json.dumps({"ALL": {**made["ALL"], "ADD(-S)": 55.0}}))
+    protocol = choose_stage.evaluate({"shipped": checkpoint}, validation_sets, out, temporal=False, lanes=2,
+                                     metric="ADD(-S)")["shipped"]  # the same evaluations, read again
+    assert protocol.metric == "ADD(-S)" and protocol.sets["val36"] == (70.0, 55.0)
+    for name in ("val15", "val35", "val16"):
+        report = json.loads((out / f"shipped_{name}_gt.json").read_text())
+        assert protocol.sets[name] == (report["ALL"]["ADD-S"], report["ALL"]["ADD(-S)"])
 
 
 def test_a_run_writes_the_table_the_verdict_and_the_next_references_figures(validation_sets: Path,
@@ -173,3 +202,65 @@ def test_a_missing_checkpoint_is_one_line_and_a_non_zero_exit(tmp_path: Path, ca
                               "--out", str(tmp_path / "out")])
     assert code == 2
     assert capsys.readouterr().err.strip() == f"choose_stage: {tmp_path / 'nope.pt'}: no such checkpoint (candidate a)"
+
+
+def _all_rows(out: Path, name: str, rows: dict[str, tuple[float, float, float]], *, temporal: bool) -> None:
+    """Write ``name``'s evaluations as if a run had made them: per set ADD-S, ADD, ADD(-S)."""
+    for set_name, (add_s, add, protocol) in rows.items():
+        (out / f"{name}_{set_name}_gt.json").write_text(
+            json.dumps({"ALL": {"ADD-S": add_s, "ADD": add, "ADD(-S)": protocol}}))
+    if temporal:
+        for set_name in choose_stage.LABEL_HEAD:
+            (out / f"{name}_{set_name}_predicted.json").write_text(
+                json.dumps({"ALL": {"ADD-S": 70.0, "ADD": 40.0, "ADD(-S)": 60.0}}))
+
+
+def test_a_measured_reference_judges_in_add_minus_s_where_add_alone_would_refuse(validation_sets: Path,
+                                                                                tmp_path: Path) -> None:
+    out = tmp_path / "temporal"
+    out.mkdir()
+    sets = (*choose_stage.SETS, choose_stage.MOVING, *choose_stage.FRESH)
+    _all_rows(out, "shipped", {s: (80.0, 55.0, 70.0) for s in sets}, temporal=True)
+    # ahead in ADD-S and ADD(-S) everywhere, 2 behind in ADD (as the grafted twin was, on symmetric classes)
+    _all_rows(out, "g", {s: (80.5, 53.0, 70.5) for s in sets}, temporal=True)
+    shipped, candidate = tmp_path / "shipped.pt", tmp_path / "g.pt"
+    for path in (shipped, candidate):
+        path.write_bytes(b"")  # present; not read, since their evaluations are there
+    common = ["--twin", "temporal", "--candidate", f"g={candidate}", "--data", str(validation_sets),
+              "--reference-checkpoint", str(shipped)]
+    assert choose_stage.main([*common, "--metric", "ADD(-S)", "--out", str(out)]) == 0
+    assert json.loads((out / "verdict.json").read_text())["ships"] is True
+    written = json.loads((out / "figures.json").read_text())
+    assert Figures.from_dict(written["shipped"]).sets["val15"] == (80.0, 70.0)
+    assert Figures.from_dict(written["shipped"]).fresh == {"val18": (80.0, 70.0), "val38": (80.0, 70.0)}
+    assert (out / "table.md").read_text().startswith("ADD-S / ADD(-S), ground-truth boxes")
+    assert choose_stage.main([*common, "--out", str(out)]) == 0  # the default metric, ADD: refused
+    verdict = json.loads((out / "verdict.json").read_text())
+    assert not verdict["ships"] and "S ADD 53.00 is not above 55.00" in verdict["reasons"]
+
+
+def test_a_reference_file_in_another_metric_is_one_line_and_a_non_zero_exit(tmp_path: Path,
+                                                                            capsys: pytest.CaptureFixture) -> None:
+    checkpoint = tmp_path / "a.pt"
+    checkpoint.write_bytes(b"")
+    reference = REPO / "docs/results/stage_an/chosen_single.json"
+    code = choose_stage.main(["--twin", "single", "--candidate", f"a={checkpoint}", "--reference", str(reference),
+                              "--metric", "ADD(-S)", "--out", str(tmp_path / "out")])
+    assert code == 1
+    assert capsys.readouterr().err.strip() == (f"choose_stage: {reference}: its figures are in ADD, not ADD(-S) "
+                                               "(--reference-checkpoint measures the shipped model)")
+
+
+def test_an_evaluation_without_the_metric_is_one_line_and_a_non_zero_exit(validation_sets: Path, tmp_path: Path,
+                                                                          capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "single"
+    out.mkdir()
+    for name in (*choose_stage.SETS, *choose_stage.FRESH):
+        (out / f"shipped_{name}_gt.json").write_text(json.dumps({"ALL": {"ADD-S": 80.0, "ADD": 55.0}}))
+    checkpoint = tmp_path / "shipped.pt"
+    checkpoint.write_bytes(b"")
+    code = choose_stage.main(["--twin", "single", "--candidate", f"a={checkpoint}", "--data", str(validation_sets),
+                              "--reference-checkpoint", str(checkpoint), "--metric", "ADD(-S)", "--out", str(out)])
+    assert code == 1
+    missing = out / "shipped_val15_gt.json"
+    assert capsys.readouterr().err.strip() == f"choose_stage: {missing}: its ALL row has no ADD(-S)"
