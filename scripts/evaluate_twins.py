@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from videopose_ros.compare import METRICS, PairedDifference, paired_bootstrap
+from videopose_ros.compare import METRICS, PROTOCOL, PairedDifference, paired_bootstrap
 from videopose_ros.data.ycb_video import load_classes, write_every_frame_set
 from videopose_ros.evaluate import evaluate_dataset, evaluate_positions, positions_markdown
 from videopose_ros.model import CPU, VideoPose
@@ -31,6 +31,10 @@ from videopose_ros.model.checkpoint import load_checkpoint
 from videopose_ros.plots import plot_accuracy_curves
 
 POSITIONS = (1, 2, 5, 10, 15, 19)
+#: Beside ADD and ADD-S over every object, the ground-truth-box differences the protocol judges:
+#: ADD(-S), and ADD on the asymmetric classes alone (no model here is trained for a symmetric
+#: class's exact rotation: the loss is closest-point for them).
+GT_ONLY = ((PROTOCOL, "all"), ("ADD", "asymmetric"))
 BASELINE = "box centre, 1 m"
 
 
@@ -47,7 +51,8 @@ def summary_row(name: str, report: dict) -> str:
 
 def bootstrap_row(label: str, d: PairedDifference) -> str:
     """One row of the summary's bootstrap table."""
-    return (f"| {label} | {d.metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
+    metric = d.metric if d.group == "all" else f"{d.metric}, {d.group} classes"
+    return (f"| {label} | {metric} | {d.first:.1f} | {d.second:.1f} | {d.difference:+.1f} | "
             f"[{d.low:+.1f}, {d.high:+.1f}] | {d.sequences} |")
 
 
@@ -118,9 +123,9 @@ def main() -> None:
               "|---|---|---|---|---|---|---|"]
     report["bootstrap"] = []
     for boxes in ("gt", "predicted"):
-        for metric in METRICS:
+        for metric, group in [(m, "all") for m in METRICS] + (list(GT_ONLY) if boxes == "gt" else []):
             d = paired_bootstrap(by_sequence[("temporal", boxes)], by_sequence[("single-frame", boxes)], metric,
-                                 samples=args.samples)
+                                 samples=args.samples, group=group)
             report["bootstrap"].append({"boxes": boxes, **d.to_dict()})
             lines.append(bootstrap_row(boxes, d))
     if args.reference:

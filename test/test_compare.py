@@ -78,3 +78,35 @@ def test_models_scored_on_other_sequences_are_refused() -> None:
     b = _scored(_random_errors(np.random.default_rng(5), 2, 0.03)).sequence_tables
     with pytest.raises(ValueError, match="same sequences"):
         paired_bootstrap(a, b, "ADD")
+
+
+@pytest.mark.parametrize("seed", [6, 7, 8])
+def test_protocol_and_group_errors_pool_as_the_tables_all_and_by_symmetry_rows(seed: int) -> None:
+    table = _scored(_random_errors(np.random.default_rng(seed), 4, 0.03)).table
+    assert auc(pooled_errors(table, "ADD(-S)")) == pytest.approx(table.summary()["ALL"]["ADD(-S)"])
+    rows = table.by_symmetry()
+    for group in ("symmetric", "asymmetric"):
+        for metric in ("ADD", "ADD-S", "ADD(-S)"):
+            assert auc(pooled_errors(table, metric, group)) == pytest.approx(rows[group][metric])
+        assert len(pooled_errors(table, "ADD", group)) == rows[group]["count"]
+
+
+def test_a_lead_on_the_symmetric_classes_alone_is_no_lead_on_the_asymmetric_ones() -> None:
+    """The second model is the first with its symmetric class's (024_bowl) ADD errors doubled."""
+    errors = _random_errors(np.random.default_rng(9), 5, 0.03)
+    worse = {s: [(n, a * 2 if n == "024_bowl" else a, b) for n, a, b in objects] for s, objects in errors.items()}
+    first, second = _scored(errors).sequence_tables, _scored(worse).sequence_tables
+    asymmetric = paired_bootstrap(first, second, "ADD", samples=300, group="asymmetric")
+    assert (asymmetric.difference, asymmetric.low, asymmetric.high, asymmetric.group) == (0.0, 0.0, 0.0, "asymmetric")
+    assert paired_bootstrap(first, second, "ADD(-S)", samples=300).difference == 0.0  # the bowl judged by ADD-S
+    whole = paired_bootstrap(first, second, "ADD", samples=300)
+    expected = _scored(errors).table.summary()["ALL"]["ADD"] - _scored(worse).table.summary()["ALL"]["ADD"]
+    assert whole.difference == pytest.approx(expected) and whole.difference > 0
+
+
+@pytest.mark.parametrize(("metric", "group", "message"), [("ADD-X", "all", "metric 'ADD-X'"),
+                                                          ("ADD", "round", "group 'round'")])
+def test_an_unknown_metric_or_group_is_refused(metric: str, group: str, message: str) -> None:
+    table = _scored(_random_errors(np.random.default_rng(10), 2, 0.03)).table
+    with pytest.raises(ValueError, match=message):
+        pooled_errors(table, metric, group)

@@ -14,13 +14,24 @@ import numpy as np
 from videopose_ros.metrics import ResultsTable, auc
 
 METRICS = ("ADD", "ADD-S")
+PROTOCOL = "ADD(-S)"  # ADD-S for the table's symmetric classes, ADD for the others
+GROUPS = ("all", "symmetric", "asymmetric")  # whose objects are pooled
 
 
-def pooled_errors(table: ResultsTable, metric: str) -> np.ndarray:
-    """All objects' errors of ``metric`` (ADD or ADD-S) in the table, every class pooled, as the ALL
-    row pools them (misses are inf)."""
-    which = METRICS.index(metric)
-    return np.array([e for errors in table.errors().values() for e in errors[which]], dtype=np.float64)
+def pooled_errors(table: ResultsTable, metric: str, group: str = "all") -> np.ndarray:
+    """The errors of ``metric`` (ADD, ADD-S or ADD(-S)) of the objects of ``group``'s classes,
+    pooled as the ALL and ``by_symmetry`` rows pool them (misses are inf)."""
+    if metric not in (*METRICS, PROTOCOL):
+        raise ValueError(f"metric {metric!r} is not one of {(*METRICS, PROTOCOL)}")
+    if group not in GROUPS:
+        raise ValueError(f"group {group!r} is not one of {GROUPS}")
+    pooled: list[float] = []
+    for name, (add_errors, adds_errors) in table.errors().items():
+        symmetric = name in table.symmetric
+        if group != "all" and symmetric != (group == "symmetric"):
+            continue
+        pooled += adds_errors if metric == "ADD-S" or (metric == PROTOCOL and symmetric) else add_errors
+    return np.array(pooled, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -33,24 +44,26 @@ class PairedDifference:
     high: float
     sequences: int
     samples: int
+    group: str = "all"  # whose objects: all, or the symmetric or the asymmetric classes'
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
 
 
 def paired_bootstrap(first: Mapping[str, ResultsTable], second: Mapping[str, ResultsTable], metric: str,
-                     samples: int = 2000, seed: int = 0) -> PairedDifference:
-    """The AUC difference first - second of ``metric`` and its 95 % interval, resampling the
-    sequences both were scored on (each model's ``EvalResult.sequence_tables``)."""
+                     samples: int = 2000, seed: int = 0, group: str = "all") -> PairedDifference:
+    """The AUC difference first - second of ``metric`` over ``group``'s objects and its 95 % interval,
+    resampling the sequences both were scored on (each model's ``EvalResult.sequence_tables``)."""
     names = sorted(first)
     if sorted(second) != names or not names:
         raise ValueError(f"both models must be scored on the same sequences, got {sorted(first)} and {sorted(second)}")
-    a = [pooled_errors(first[n], metric) for n in names]
-    b = [pooled_errors(second[n], metric) for n in names]
+    a = [pooled_errors(first[n], metric, group) for n in names]
+    b = [pooled_errors(second[n], metric, group) for n in names]
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(names), size=(samples, len(names)))
     differences = np.array([auc(np.concatenate([a[i] for i in draw])) - auc(np.concatenate([b[i] for i in draw]))
                             for draw in draws])
     whole_a, whole_b = auc(np.concatenate(a)), auc(np.concatenate(b))
     low, high = np.percentile(differences, [2.5, 97.5])
-    return PairedDifference(metric, whole_a, whole_b, whole_a - whole_b, float(low), float(high), len(names), samples)
+    return PairedDifference(metric, whole_a, whole_b, whole_a - whole_b, float(low), float(high), len(names), samples,
+                            group)
