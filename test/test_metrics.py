@@ -115,6 +115,10 @@ def test_results_table_layout_and_symmetric_choice() -> None:
     assert everything["ADD"] == pytest.approx(m.auc([0.01, 0.03, 0.5, math.inf]))
     assert everything["ADD(-S)"] == pytest.approx(m.auc([0.01, 0.03, 0.01, math.inf]))
     assert everything["<2cm"] == pytest.approx(50.0)
+    assert table.pooled("ADD(-S)") == [0.01, 0.03, 0.01, math.inf]
+    assert table.pooled("ADD", ["024_bowl"]) == [0.5, math.inf]
+    with pytest.raises(ValueError, match="metric '<2cm'"):
+        table.pooled("<2cm")
     markdown = table.to_markdown().splitlines()
     assert markdown[0].startswith("| object | ADD | ADD-S | ADD(-S) | <2cm |")
     # the classes that occur, then ALL; every class with all_classes

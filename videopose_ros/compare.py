@@ -21,17 +21,11 @@ GROUPS = ("all", "symmetric", "asymmetric")  # whose objects are pooled
 def pooled_errors(table: ResultsTable, metric: str, group: str = "all") -> np.ndarray:
     """The errors of ``metric`` (ADD, ADD-S or ADD(-S)) of the objects of ``group``'s classes,
     pooled as the ALL and ``by_symmetry`` rows pool them (misses are inf)."""
-    if metric not in (*METRICS, PROTOCOL):
-        raise ValueError(f"metric {metric!r} is not one of {(*METRICS, PROTOCOL)}")
     if group not in GROUPS:
         raise ValueError(f"group {group!r} is not one of {GROUPS}")
-    pooled: list[float] = []
-    for name, (add_errors, adds_errors) in table.errors().items():
-        symmetric = name in table.symmetric
-        if group != "all" and symmetric != (group == "symmetric"):
-            continue
-        pooled += adds_errors if metric == "ADD-S" or (metric == PROTOCOL and symmetric) else add_errors
-    return np.array(pooled, dtype=np.float64)
+    names = [name for name in table.errors()
+             if group == "all" or (name in table.symmetric) == (group == "symmetric")]
+    return np.array(table.pooled(metric, names), dtype=np.float64)
 
 
 @dataclass(frozen=True)

@@ -116,17 +116,22 @@ class ResultsTable:
             "count": len(add_errors),
         }
 
+    def pooled(self, metric: str, names: Iterable[str] | None = None) -> list[float]:
+        """The errors (m, misses inf) of ``metric`` (ADD, ADD-S or ADD(-S): ADD-S for a symmetric
+        class, ADD for the others) of ``names``' objects (every class's by default), pooled."""
+        if metric not in COLUMNS[:3]:
+            raise ValueError(f"metric {metric!r} is not one of {COLUMNS[:3]}")
+        pooled: list[float] = []
+        for name in self._errors if names is None else names:
+            errs = self._errors[name]
+            symmetric_choice = metric == "ADD(-S)" and name in self.symmetric
+            pooled += errs.adds if metric == "ADD-S" or symmetric_choice else errs.add
+        return pooled
+
     def _pooled_row(self, names: Iterable[str]) -> dict[str, float]:
         """One row from the errors of ``names``' objects pooled (ADD-S chosen for the symmetric ones)."""
-        add_errors: list[float] = []
-        adds_errors: list[float] = []
-        chosen: list[float] = []
-        for name in names:
-            errs = self._errors[name]
-            add_errors += errs.add
-            adds_errors += errs.adds
-            chosen += errs.adds if name in self.symmetric else errs.add
-        return self._row(add_errors, adds_errors, chosen)
+        names = list(names)
+        return self._row(self.pooled("ADD", names), self.pooled("ADD-S", names), self.pooled("ADD(-S)", names))
 
     def summary(self) -> dict:
         """``{"classes": {name: {ADD, ADD-S, ADD(-S), <2cm, count}}, "ALL": {...}}``, AUCs in percent."""

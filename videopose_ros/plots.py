@@ -111,12 +111,9 @@ def plot_accuracy_curves(tables: dict[str, ResultsTable], out_dir: str | Path) -
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for i, (name, table) in enumerate(tables.items()):
-        errors = table.errors()
-        for ax, column in zip(axes, (0, 1), strict=True):
-            values = [e for pair in errors.values() for e in pair[column]]
-            summary = table.summary()["ALL"]
-            metric = ("ADD", "ADD-S")[column]
-            ax.plot(thresholds * 100, accuracy_curve(values, thresholds), color=f"C{i}",
+        summary = table.summary()["ALL"]
+        for ax, metric in zip(axes, ("ADD", "ADD-S"), strict=True):
+            ax.plot(thresholds * 100, accuracy_curve(table.pooled(metric), thresholds), color=f"C{i}",
                     label=f"{name} (AUC {summary[metric]:.1f})")
     for ax, metric in zip(axes, ("ADD", "ADD-S"), strict=True):
         ax.set(title=f"{metric}, all objects", xlabel="threshold (cm)", ylabel="accuracy (%)", ylim=(0, 100),
