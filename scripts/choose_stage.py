@@ -19,7 +19,11 @@ the chosen one ships only if its S over those (weighted by sequences) is not bel
 reference's in ADD-S or in ADD (stage AW's rule on). ``--metric "ADD(-S)"`` puts the protocol's
 ADD(-S) (ADD-S for the symmetric classes) wherever the rule says ADD (stage BC's rule on,
 `docs/results/stage_bc/decision_rule.md`); the reference's figures must be in the same metric, so
-``--reference-checkpoint`` measures the shipped model in the same run instead of reading them. Writes
+``--reference-checkpoint`` measures the shipped model in the same run instead of reading them.
+``--confirm SET ...`` names sets made after the choice (stage BD's rule,
+`docs/results/stage_bd/decision_rule.md`): only the chosen candidate and the measured reference are
+scored there, after the choice, and the candidate ships only if its S over them is not below the
+reference's in ADD-S or in the metric. Writes
 ``figures.json`` (each candidate's figures, in the form ``--reference`` reads: the chosen one is
 the next stage's reference; a measured reference is there too, as ``shipped``), ``table.md`` and
 ``verdict.json`` (what scripts/ship_stage.py reads).
@@ -71,16 +75,20 @@ class Figures:
                    None if fresh is None else {k: tuple(v) for k, v in fresh.items()}, values.get("metric", "ADD"))
 
 
+def weighted(rows: dict[str, tuple[float, float]], sequences: dict[str, int]) -> tuple[float, float]:
+    """The mean of per-set (ADD-S, second figure) pairs over ``sequences``' sets, weighted by sequences."""
+    total = sum(sequences.values())
+    return tuple(sum(sequences[s] * rows[s][i] for s in sequences) / total for i in (0, 1))
+
+
 def score(figures: Figures) -> tuple[float, float]:
     """S: the sequence-weighted mean of ADD-S and of ADD over ``SETS``."""
-    total = sum(figures.sequences[s] for s in SETS)
-    return tuple(sum(figures.sequences[s] * figures.sets[s][i] for s in SETS) / total for i in (0, 1))
+    return weighted(figures.sets, {s: figures.sequences[s] for s in SETS})
 
 
 def fresh_score(figures: Figures) -> tuple[float, float]:
     """The same mean over the ``FRESH`` sets (``figures.fresh`` must hold them)."""
-    total = sum(figures.sequences[s] for s in FRESH)
-    return tuple(sum(figures.sequences[s] * figures.fresh[s][i] for s in FRESH) / total for i in (0, 1))
+    return weighted(figures.fresh, {s: figures.sequences[s] for s in FRESH})
 
 
 def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANCE) -> list[str]:
@@ -114,6 +122,18 @@ def failures(candidate: Figures, reference: Figures, tolerance: float = TOLERANC
     return reasons
 
 
+def confirmation_failures(candidate: dict[str, tuple[float, float]], reference: dict[str, tuple[float, float]],
+                          sequences: dict[str, int], metric: str) -> list[str]:
+    """Why the chosen candidate fails the confirmation sets: its S over them (ADD-S, ``metric``;
+    weighted by ``sequences``) below the reference's in either (empty: it holds)."""
+    reasons = []
+    for name, mine, theirs in zip(("ADD-S", metric), weighted(candidate, sequences), weighted(reference, sequences),
+                                  strict=True):
+        if mine < theirs:
+            reasons.append(f"confirmation S {name} {mine:.2f} is below {theirs:.2f} on {' + '.join(sequences)}")
+    return reasons
+
+
 def choose(candidates: dict[str, Figures], reference: Figures) -> tuple[str, list[str]]:
     """The candidate with the highest S of ADD-S + ADD (or ADD(-S)) and why it may not ship (empty: it ships)."""
     best = max(candidates, key=lambda name: sum(score(candidates[name])))
@@ -137,6 +157,24 @@ def _all_row(path: Path, metric: str) -> tuple[float, float]:
     return row["ADD-S"], row[metric]
 
 
+def _run(jobs: list[tuple[Path, Path, Path, str]], lanes: int) -> None:
+    with ThreadPoolExecutor(max_workers=lanes) as pool:
+        list(pool.map(_evaluate, jobs))
+
+
+def confirm(models: dict[str, Path], data: Path, out: Path, sets: tuple[str, ...], lanes: int,
+            metric: str) -> tuple[dict[str, dict[str, tuple[float, float]]], dict[str, int]]:
+    """Run (or reuse) ``models``' evaluations on the confirmation ``sets`` (ground-truth boxes):
+    per model and set ADD-S and ``metric``, and each set's sequences."""
+    sequences = {}
+    for name in sets:
+        sequences[name] = len(list_sequences(data / name))
+        write_every_frame_set(data / name)
+    paths = {(model, s): out / f"{model}_{s}_gt.json" for model in models for s in sets}
+    _run([(models[model], data / s, path, "gt") for (model, s), path in paths.items() if not path.exists()], lanes)
+    return {model: {s: _all_row(paths[model, s], metric) for s in sets} for model in models}, sequences
+
+
 def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool, lanes: int,
              fresh: bool = False, metric: str = "ADD") -> dict[str, Figures]:
     """Run (or reuse) every evaluation the rule needs and collect each candidate's figures, ADD-S and
@@ -155,8 +193,7 @@ def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool,
             paths[name, set_name, boxes] = path
             if not path.exists():
                 jobs.append((checkpoint, data / set_name, path, boxes))
-    with ThreadPoolExecutor(max_workers=lanes) as pool:
-        list(pool.map(_evaluate, jobs))
+    _run(jobs, lanes)
     figures = {}
     for name in candidates:
         moving = label_head = None
@@ -188,6 +225,19 @@ def table(figures: dict[str, Figures]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def confirmation_table(confirmation: dict, metric: str) -> str:
+    """The confirmation sets' table: the chosen candidate's and the reference's rows and S."""
+    sequences = confirmation["sequences"]
+    lines = [f"Confirmation, made after the choice: ADD-S / {metric}, ground-truth boxes", "",
+             f"| model | {' | '.join(sequences)} | S |", "|---" * (len(sequences) + 2) + "|"]
+    for model, rows in confirmation.items():
+        if model == "sequences":
+            continue
+        cells = [f"{rows[s][0]:.2f} / {rows[s][1]:.2f}" for s in sequences]
+        lines.append(f"| {model} | {' | '.join(cells)} | " + "{:.2f} / {:.2f} |".format(*weighted(rows, sequences)))
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--twin", choices=("temporal", "single"), required=True,
@@ -202,6 +252,9 @@ def main(argv: list[str] | None = None) -> int:
                                  "on val18 + val38 too")
     parser.add_argument("--metric", choices=METRICS, default="ADD",
                         help="the figure judged beside ADD-S (default ADD; ADD(-S) from stage BC on)")
+    parser.add_argument("--confirm", nargs="+", default=(), metavar="SET",
+                        help="sets made after the choice: the chosen candidate ships only if its S there is "
+                             "not below the reference's (needs --reference-checkpoint)")
     parser.add_argument("--data", default="out/data", help="folder holding the validation sets")
     parser.add_argument("--out", required=True, help="folder for the evaluations, figures.json and table.md")
     parser.add_argument("--lanes", type=int, default=2, help="evaluations at once, one thread each")
@@ -210,6 +263,10 @@ def main(argv: list[str] | None = None) -> int:
         candidates = dict(item.split("=", 1) for item in args.candidate)
     except ValueError:
         print(f"choose_stage: --candidate wants NAME=CHECKPOINT, got {args.candidate}", file=sys.stderr)
+        return 2
+    if args.confirm and args.reference_checkpoint is None:
+        print("choose_stage: --confirm needs --reference-checkpoint (the reference is measured there too)",
+              file=sys.stderr)
         return 2
     if REFERENCE_NAME in candidates:
         print(f"choose_stage: the candidate name {REFERENCE_NAME!r} is the reference's", file=sys.stderr)
@@ -232,17 +289,26 @@ def main(argv: list[str] | None = None) -> int:
                                  "(--reference-checkpoint measures the shipped model)")
         figures = evaluate({n: Path(c) for n, c in candidates.items()}, Path(args.data), out,
                            temporal, args.lanes, fresh=reference.fresh is not None, metric=args.metric)
+        best, reasons = choose(figures, reference)
+        confirmation = {}
+        if args.confirm:
+            rows, sequences = confirm({best: Path(candidates[best]), **{n: Path(c) for n, c in measured.items()}},
+                                      Path(args.data), out, tuple(args.confirm), args.lanes, args.metric)
+            reasons += confirmation_failures(rows[best], rows[REFERENCE_NAME], sequences, args.metric)
+            confirmation = {"confirmation": {"sequences": sequences, **rows}}
     except (OSError, KeyError, ValueError, DatasetError, RuntimeError) as exc:
         print(f"choose_stage: {exc}", file=sys.stderr)
         return 1
     written = {**figures, **({REFERENCE_NAME: reference} if measured else {})}
     (out / "figures.json").write_text(json.dumps({n: asdict(f) for n, f in written.items()}, indent=2) + "\n")
     text = table({"reference": reference, **figures})
-    best, reasons = choose(figures, reference)
+    if confirmation:
+        text += "\n" + confirmation_table(confirmation["confirmation"], args.metric)
     verdict = f"chosen: {best}; " + ("it ships" if not reasons else "it does not ship: " + "; ".join(reasons))
     (out / "table.md").write_text(text + "\n" + verdict + "\n")
     (out / "verdict.json").write_text(json.dumps({"twin": args.twin, "chosen": best, "checkpoint": candidates[best],
-                                                  "ships": not reasons, "reasons": reasons}, indent=2) + "\n")
+                                                  "ships": not reasons, "reasons": reasons, **confirmation},
+                                                 indent=2) + "\n")
     print(text + "\n" + verdict)
     return 0
 

@@ -117,6 +117,9 @@ if [ "$level" -ge 12 ]; then
   # selection-bias probe: docs/results/stage_av/selection_bias.md; scripts/choose_stage.py FRESH)
   synth_once $data/val18 --sequences 16 --frames 60 --seed 18
   synth_once $data/val38 --sequences 16 --frames 60 --seed 38 $hard
+  # stage BD's confirmation of one candidate, chosen before these were made (docs/results/stage_bd/)
+  synth_once $data/val19 --sequences 16 --frames 60 --seed 19
+  synth_once $data/val39 --sequences 16 --frames 60 --seed 39 $hard
 fi
 if [ "$STAGE" = D ]; then
   # The per-pixel outputs alone, on single frames (the pose terms weigh 0), both cores, warm-started

@@ -110,10 +110,22 @@ def test_the_metric_survives_the_figures_json_round_trip_and_old_figures_are_add
     assert Figures.from_dict(old).metric == "ADD"
 
 
+CONFIRM = ("val19", "val39")  # sets made after the choice (stage BD)
+
+
+def test_the_confirmation_judges_both_figures_weighted_by_sequences() -> None:
+    reference = {"val19": (80.0, 70.0), "val39": (78.0, 66.0)}
+    # 3 : 1 weights: ADD-S (3 * 81 + 77) / 4 = 80.0 holds (not below 79.5), ADD(-S) (3 * 70 + 64) / 4 = 68.5 fails
+    candidate = {"val19": (81.0, 70.0), "val39": (77.0, 64.0)}
+    reasons = choose_stage.confirmation_failures(candidate, reference, {"val19": 3, "val39": 1}, "ADD(-S)")
+    assert reasons == ["confirmation S ADD(-S) 68.50 is below 69.00 on val19 + val39"]
+    assert choose_stage.confirmation_failures(reference, reference, {"val19": 3, "val39": 1}, "ADD(-S)") == []
+
+
 @pytest.fixture(scope="module")
 def validation_sets(tmp_path_factory: pytest.TempPathFactory) -> Path:
     data = tmp_path_factory.mktemp("data")
-    for seed, name in enumerate((*choose_stage.SETS, choose_stage.MOVING, *choose_stage.FRESH)):
+    for seed, name in enumerate((*choose_stage.SETS, choose_stage.MOVING, *choose_stage.FRESH, *CONFIRM)):
         sequences = 2 if name == "val16" else 1
         generate_dataset(data / name, SynthConfig(sequences=sequences, frames=2, seed=seed, width=320, height=240),
                          progress=False, workers=1)
@@ -264,3 +276,40 @@ def test_an_evaluation_without_the_metric_is_one_line_and_a_non_zero_exit(valida
     assert code == 1
     missing = out / "shipped_val15_gt.json"
     assert capsys.readouterr().err.strip() == f"choose_stage: {missing}: its ALL row has no ADD(-S)"
+
+
+def test_only_the_chosen_candidate_meets_the_confirmation_sets_and_they_can_refuse_it(validation_sets: Path,
+                                                                                      tmp_path: Path) -> None:
+    out = tmp_path / "temporal"
+    out.mkdir()
+    sets = (*choose_stage.SETS, choose_stage.MOVING, *choose_stage.FRESH)
+    _all_rows(out, "shipped", {s: (80.0, 55.0, 70.0) for s in (*sets, *CONFIRM)}, temporal=True)
+    _all_rows(out, "g", {**{s: (81.0, 56.0, 71.0) for s in sets}, "val19": (80.5, 60.0, 69.0),
+                         "val39": (80.5, 60.0, 70.5)}, temporal=True)
+    _all_rows(out, "h", {s: (80.5, 55.5, 70.5) for s in sets}, temporal=True)  # not chosen: never confirmed
+    for name in ("shipped", "g", "h"):
+        (tmp_path / f"{name}.pt").write_bytes(b"")  # present; not read, since their evaluations are there
+    assert choose_stage.main(["--twin", "temporal", "--candidate", f"g={tmp_path / 'g.pt'}",
+                              "--candidate", f"h={tmp_path / 'h.pt'}", "--data", str(validation_sets),
+                              "--reference-checkpoint", str(tmp_path / "shipped.pt"), "--metric", "ADD(-S)",
+                              "--confirm", *CONFIRM, "--out", str(out)]) == 0
+    verdict = json.loads((out / "verdict.json").read_text())
+    assert verdict["chosen"] == "g" and not verdict["ships"]
+    assert verdict["reasons"] == ["confirmation S ADD(-S) 69.75 is below 70.00 on val19 + val39"]
+    assert verdict["confirmation"] == {"sequences": {"val19": 1, "val39": 1},
+                                       "g": {"val19": [80.5, 69.0], "val39": [80.5, 70.5]},
+                                       "shipped": {"val19": [80.0, 70.0], "val39": [80.0, 70.0]}}
+    assert not (out / "h_val19_gt.json").exists()
+    assert "| g | 80.50 / 69.00 | 80.50 / 70.50 | 80.50 / 69.75 |" in (out / "table.md").read_text()
+
+
+def test_a_confirmation_without_a_measured_reference_is_one_line_and_exit_2(tmp_path: Path,
+                                                                            capsys: pytest.CaptureFixture) -> None:
+    checkpoint = tmp_path / "a.pt"
+    checkpoint.write_bytes(b"")
+    code = choose_stage.main(["--twin", "single", "--candidate", f"a={checkpoint}",
+                              "--reference", str(REPO / "docs/results/stage_an/chosen_single.json"),
+                              "--confirm", "val19", "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert capsys.readouterr().err.strip() == ("choose_stage: --confirm needs --reference-checkpoint "
+                                               "(the reference is measured there too)")
