@@ -26,9 +26,9 @@ STAGE="${STAGE:-A}"
 # (train_mix7), 9 + seeds 161 and 171 (train_mix8). AE and AF read one new batch alone (seeds 161
 # and 171 as train_new9; 181 and 191 as train_new10), AG both and seeds 201 and 211 (train_new11),
 # AH those and seeds 221 and 231 (train_new12), as AI and AL to AN: no other training set is made for them.
-# AO reads those and seeds 241 and 251 (train_new13), as AP to BC.
+# AO reads those and seeds 241 and 251 (train_new13), as AP to BE.
 declare -A scenes=([A]=0 [B]=0 [D]=0 [H]=1 [M]=1 [N]=2 [O]=2 [P]=2 [Q]=2 [R]=2 [S]=2 [T]=3 [V]=4
-                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12 [AL]=12 [AM]=12 [AN]=12 [AO]=13 [AP]=13 [AQ]=13 [AR]=13 [AS]=13 [AT]=13 [AU]=13 [AW]=13 [AY]=13 [AZ]=13 [BA]=13 [BB]=13 [BC]=13)
+                   [W]=5 [X]=5 [Y]=5 [Z]=5 [Z2]=5 [Z3]=5 [AA]=6 [AB]=7 [AC]=8 [AD]=9 [AE]=9 [AF]=10 [AG]=11 [AH]=12 [AI]=12 [AL]=12 [AM]=12 [AN]=12 [AO]=13 [AP]=13 [AQ]=13 [AR]=13 [AS]=13 [AT]=13 [AU]=13 [AW]=13 [AY]=13 [AZ]=13 [BA]=13 [BB]=13 [BC]=13 [BE]=13)
 if [ -z "${scenes[$STAGE]:-}" ]; then
   echo "train_object.sh: unknown STAGE=$STAGE (one of $(printf '%s\n' "${!scenes[@]}" | sort -V | paste -sd' '))" >&2
   exit 2
@@ -299,12 +299,21 @@ continuation() {
     BC) out=smallstepBC train=$data/train_new13 lr=5.0e-6 init=$runs/lowrestBA_$kind/last.pt
         extra="$anneal schedule.max_steps=1000 schedule.seed=27 schedule.keep_every=200 $clips16 $prior"
         if [ "$kind" = temporal ]; then extra+=" schedule.temporal_lr=1.0e-4 schedule.gate_lr=2.0e-3"; fi ;;
+    # the temporal twin alone from BA's end, its temporal block at 1e-3 (4 times BA's) and the rest of
+    # the network held (1e-9: Adam moves it by about that a step): the graft's memory input weights are
+    # a ninth of the shipped model's (stage BD), so does the memory grow and help when nothing else
+    # moves? Both cores (the single-frame twin has nothing this recipe trains); seed 28. Needs BA's run.
+    BE) out=memoryBE train=$data/train_new13 lr=1.0e-9 init=$runs/lowrestBA_$kind/last.pt
+        extra="schedule.lr_decay=0.6 schedule.lr_decay_every=1 schedule.lr_floor=1.0e-10 schedule.max_steps=1000"
+        extra+=" schedule.seed=28 schedule.keep_every=200 $clips16 $prior schedule.threads=2"
+        if [ "$kind" = temporal ]; then extra+=" schedule.temporal_lr=1.0e-3"; fi ;;
     *) return 1 ;;
   esac
   out=$runs/${out}_$kind
 }
 for kind in temporal single; do
   temporal=rnn; [ $kind = single ] && temporal=none
+  [ "$STAGE" = BE ] && [ $kind = single ] && continue  # BE trains the temporal block alone
   if continuation $kind; then
     set -- --config config/train_cpu_object.yaml model.temporal=$temporal schedule.threads=1 schedule.bf16=$bf16 \
       schedule.clips_per_epoch=1600 schedule.init_from=$init schedule.size_prior=false schedule.lr=$lr \
