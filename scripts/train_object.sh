@@ -55,6 +55,7 @@ newest[AZ]="${newest[AO]}"
 newest[BA]="${newest[AO]}"
 newest[BB]="${newest[AO]}"
 newest[BC]="${newest[AO]}"
+newest[BE]="${newest[AO]}"
 newest_only=false; [ -n "${newest[$STAGE]:-}" ] && newest_only=true
 # does this stage read the training scenes of level $1 (or a set that holds them)?
 needs() { [ "$level" -ge "$1" ] && ! $newest_only; }
