@@ -157,6 +157,15 @@ def _all_row(path: Path, metric: str) -> tuple[float, float]:
     return row["ADD-S"], row[metric]
 
 
+def _prepare(data: Path, sets: tuple[str, ...]) -> dict[str, int]:
+    """Each set's sequences, its every-frame split written (what `--split all` reads)."""
+    sequences = {}
+    for name in sets:
+        sequences[name] = len(list_sequences(data / name))
+        write_every_frame_set(data / name)
+    return sequences
+
+
 def _run(jobs: list[tuple[Path, Path, Path, str]], lanes: int) -> None:
     with ThreadPoolExecutor(max_workers=lanes) as pool:
         list(pool.map(_evaluate, jobs))
@@ -166,10 +175,7 @@ def confirm(models: dict[str, Path], data: Path, out: Path, sets: tuple[str, ...
             metric: str) -> tuple[dict[str, dict[str, tuple[float, float]]], dict[str, int]]:
     """Run (or reuse) ``models``' evaluations on the confirmation ``sets`` (ground-truth boxes):
     per model and set ADD-S and ``metric``, and each set's sequences."""
-    sequences = {}
-    for name in sets:
-        sequences[name] = len(list_sequences(data / name))
-        write_every_frame_set(data / name)
+    sequences = _prepare(data, sets)
     paths = {(model, s): out / f"{model}_{s}_gt.json" for model in models for s in sets}
     _run([(models[model], data / s, path, "gt") for (model, s), path in paths.items() if not path.exists()], lanes)
     return {model: {s: _all_row(paths[model, s], metric) for s in sets} for model in models}, sequences
@@ -181,10 +187,7 @@ def evaluate(candidates: dict[str, Path], data: Path, out: Path, temporal: bool,
     ``metric`` (``fresh``: on the ``FRESH`` sets too)."""
     fresh_sets = FRESH if fresh else ()
     sets = SETS + ((MOVING,) if temporal else ()) + fresh_sets
-    sequences = {}
-    for name in sets:
-        sequences[name] = len(list_sequences(data / name))
-        write_every_frame_set(data / name)
+    sequences = _prepare(data, sets)
     jobs, paths = [], {}
     for name, checkpoint in candidates.items():
         wanted = [(s, "gt") for s in sets] + ([(s, "predicted") for s in LABEL_HEAD] if temporal else [])
