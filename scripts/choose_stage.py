@@ -228,14 +228,12 @@ def table(figures: dict[str, Figures]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def confirmation_table(confirmation: dict, metric: str) -> str:
+def confirmation_table(models: dict[str, dict[str, tuple[float, float]]], sequences: dict[str, int],
+                       metric: str) -> str:
     """The confirmation sets' table: the chosen candidate's and the reference's rows and S."""
-    sequences = confirmation["sequences"]
     lines = [f"Confirmation, made after the choice: ADD-S / {metric}, ground-truth boxes", "",
              f"| model | {' | '.join(sequences)} | S |", "|---" * (len(sequences) + 2) + "|"]
-    for model, rows in confirmation.items():
-        if model == "sequences":
-            continue
+    for model, rows in models.items():
         cells = [f"{rows[s][0]:.2f} / {rows[s][1]:.2f}" for s in sequences]
         lines.append(f"| {model} | {' | '.join(cells)} | " + "{:.2f} / {:.2f} |".format(*weighted(rows, sequences)))
     return "\n".join(lines) + "\n"
@@ -306,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "figures.json").write_text(json.dumps({n: asdict(f) for n, f in written.items()}, indent=2) + "\n")
     text = table({"reference": reference, **figures})
     if confirmation:
-        text += "\n" + confirmation_table(confirmation["confirmation"], args.metric)
+        text += "\n" + confirmation_table(rows, sequences, args.metric)
     verdict = f"chosen: {best}; " + ("it ships" if not reasons else "it does not ship: " + "; ".join(reasons))
     (out / "table.md").write_text(text + "\n" + verdict + "\n")
     (out / "verdict.json").write_text(json.dumps({"twin": args.twin, "chosen": best, "checkpoint": candidates[best],
